@@ -1,0 +1,1 @@
+"""PPO training, evaluation, scripted baseline and success-rate reports."""

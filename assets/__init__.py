@@ -1,0 +1,1 @@
+"""Packaged assets: MJCF models, the shipped detector checkpoint and policies with their cards."""

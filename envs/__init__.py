@@ -1,0 +1,1 @@
+"""Gymnasium environments OpenADTouch-v0 and OpenADGrasp-v0."""

@@ -1,0 +1,1 @@
+"""openad_gym.data"""
