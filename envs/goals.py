@@ -1,0 +1,96 @@
+"""Text goals for the envs: a free-text phrase and the affordance it stands for (for scoring only).
+
+The env never tells the policy or the detector which affordance a phrase means; the mapping is
+used to score success through the one labelling function of the object library.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, SYNONYM_LABELS, TRAIN_LABELS
+
+GOAL_SETS = ("train", "synonyms", "all")
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A goal phrase, the affordance that scores it, and whether training ever saw the phrase."""
+
+    phrase: str
+    affordance: str
+    seen: bool
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.phrase, str) or not self.phrase.strip():
+            raise ValueError(f"goal phrase must be a non-empty string, got {self.phrase!r}")
+        if self.affordance not in AFFORDANCES:
+            raise ValueError(
+                f"goal {self.phrase!r}: unknown affordance {self.affordance!r}; known: {', '.join(AFFORDANCES)}"
+            )
+
+
+def training_goals() -> list[Goal]:
+    """The 18 training labels as goals (the detector saw these words in training)."""
+    return [Goal(label, label, True) for label in AFFORDANCES]
+
+
+def synonym_goals() -> list[Goal]:
+    """OpenAD's synonym list as goals (never seen in training)."""
+    return [Goal(syn, lab, False) for syn, lab in zip(SYNONYM_LABELS, TRAIN_LABELS) if lab != "none"]
+
+
+def load_goal_file(path: str | Path) -> list[Goal]:
+    """Goals from a file: JSON ``{"phrase": "affordance", ...}`` or lines ``phrase: affordance``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"goal file not found: {path}")
+    text = path.read_text().strip()
+    if not text:
+        raise ValueError(f"goal file {path} is empty")
+    pairs: list[tuple[str, str]] = []
+    if text.startswith("{"):
+        try:
+            mapping = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"goal file {path}: bad JSON ({err})") from None
+        pairs = list(mapping.items())
+    else:
+        for n, line in enumerate(text.splitlines(), 1):
+            line = line.strip()
+            if not line or line.startswith("#"):
+                continue
+            if ":" not in line:
+                raise ValueError(f"goal file {path}, line {n}: expected 'phrase: affordance', got {line!r}")
+            phrase, aff = (s.strip() for s in line.rsplit(":", 1))
+            pairs.append((phrase, aff))
+    if not pairs:
+        raise ValueError(f"goal file {path} holds no goals")
+    seen_words = set(AFFORDANCES)
+    return [Goal(p, a, p in seen_words) for p, a in pairs]
+
+
+def resolve_goal_set(goal_set: str | list[Goal] | list[tuple[str, str]]) -> list[Goal]:
+    """A goal set by name (``train``, ``synonyms``, ``all``), a goal file path, or a user list."""
+    if isinstance(goal_set, str):
+        if goal_set == "train":
+            return training_goals()
+        if goal_set == "synonyms":
+            return synonym_goals()
+        if goal_set == "all":
+            return training_goals() + synonym_goals()
+        if Path(goal_set).suffix in (".json", ".txt", ".yaml"):
+            return load_goal_file(goal_set)
+        raise ValueError(f"unknown goal_set {goal_set!r}; use one of {GOAL_SETS}, a goal file or a list")
+    goals = [g if isinstance(g, Goal) else Goal(g[0], g[1], g[0] in AFFORDANCES) for g in goal_set]
+    if not goals:
+        raise ValueError("goal_set is an empty list")
+    return goals
+
+
+def goals_for_category(goals: list[Goal], category: str) -> list[Goal]:
+    """The goals whose affordance the category carries (the ones an episode can be scored on)."""
+    affs = CATEGORY_AFFORDANCES[category]
+    return [g for g in goals if g.affordance in affs]
