@@ -6,6 +6,11 @@
 
 from __future__ import annotations
 
+import os as _os
+
+if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+    _os.environ["MUJOCO_GL"] = "egl"  # headless rendering by default (set before mujoco is imported)
+
 __version__ = "0.1.0"
 
 from openad_gym import vocabulary  # noqa: F401

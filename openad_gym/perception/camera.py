@@ -20,13 +20,21 @@ with a one-line warning when no GL context can be made.
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # headless by default; must be set before mujoco is imported
 
 import mujoco
 import numpy as np
 
 BACKENDS = ("auto", "gl", "raycast")
+
+_gl_failure: str | None = None
+"""Why the first GL context failed in this process; later GL attempts are refused at once
+(a second failed context creation can abort the process inside MuJoCo)."""
 
 
 @dataclass(frozen=True)
@@ -227,10 +235,14 @@ class RenderDepthCamera(_DepthCameraBase):
                 f"render size {width} x {height} exceeds the model's offscreen buffer "
                 f"{model.vis.global_.offwidth} x {model.vis.global_.offheight} (set <visual><global offwidth offheight>)"
             )
+        global _gl_failure
+        if _gl_failure is not None:
+            raise RuntimeError(f"cannot create an OpenGL context for MuJoCo rendering: {_gl_failure}")
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as err:  # no display / EGL / OSMesa
-            raise RuntimeError(f"cannot create an OpenGL context for MuJoCo rendering: {err}") from err
+            _gl_failure = f"{type(err).__name__}: {err} (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r})"
+            raise RuntimeError(f"cannot create an OpenGL context for MuJoCo rendering: {_gl_failure}") from err
         self.segmentation = segmentation
         self._far = float(model.vis.map.zfar * model.stat.extent)
 
