@@ -1,0 +1,62 @@
+"""The ground-truth goal region of the episode's object, for dense rewards and scripted policies.
+
+Surface points sampled on the object (object frame), scored by the one labelling function; the
+ones at or above the region threshold make the region. Points on the object's underside (resting
+on the table, out of the gripper's reach) are left out. The policy never sees this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from openad_gym.envs.success import REGION_THRESHOLD, object_to_world
+from openad_gym.objects.base import ObjectInstance
+from openad_gym.vocabulary import AFFORDANCES
+
+UNDERSIDE_Z = 0.004
+"""Object-frame height (m) under which a surface point counts as resting on the table."""
+
+
+@dataclass
+class GroundTruthRegion:
+    """Points (object frame) of the goal region with their outward normals and scores."""
+
+    points: np.ndarray  # (M, 3)
+    normals: np.ndarray  # (M, 3)
+    scores: np.ndarray  # (M,)
+
+    @classmethod
+    def build(cls, obj: ObjectInstance, affordance: str, rng: np.random.Generator,
+              n_samples: int = 1024) -> "GroundTruthRegion":
+        """Sample the object's surface and keep the goal region (the best-scored points if it is tiny)."""
+        if affordance not in obj.affordances:
+            raise ValueError(f"{obj.category} has no affordance {affordance!r}; it has {obj.affordances}")
+        pts, nrm = obj.sample_surface(n_samples, rng)
+        scores = obj.soft_labels(pts, nrm)[:, AFFORDANCES.index(affordance)]
+        usable = pts[:, 2] > UNDERSIDE_Z
+        keep = usable & (scores >= REGION_THRESHOLD)
+        if keep.sum() < 4:  # a sliver of a region: fall back to its best usable points
+            order = np.argsort(-np.where(usable, scores, -1.0))
+            keep = np.zeros(len(pts), dtype=bool)
+            keep[order[:8]] = True
+        return cls(points=pts[keep], normals=nrm[keep], scores=scores[keep])
+
+    def distance(self, point_obj: np.ndarray) -> float:
+        """Distance (m) from an object-frame point to the nearest region point."""
+        d = self.points - point_obj
+        return float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
+
+    def nearest(self, point_obj: np.ndarray) -> int:
+        """Index of the region point nearest to an object-frame point."""
+        d = self.points - point_obj
+        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
+
+    def world(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Region points and normals in the world frame for the object's current pose."""
+        return object_to_world(self.points, obj_pos, obj_mat), self.normals @ obj_mat.T
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return self.points.mean(axis=0)

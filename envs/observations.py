@@ -1,0 +1,224 @@
+"""Observation spaces and builders for the three ``obs_mode`` values.
+
+Every mode is a flat ``gymnasium.spaces.Dict`` of ``Box`` entries, so Stable-Baselines3's
+``MultiInputPolicy`` works as it is. Vectors are in the **gripper frame** (the tool-centre site's
+axes, origin at the tool centre), which is what a policy needs to move toward a target.
+
+``"state"`` (all float32):
+
+- ``tcp_pos`` (3,): tool-centre position, world frame, relative to the table-top centre.
+- ``tcp_vel`` (3,): tool-centre linear velocity, world frame (m/s).
+- ``tcp_yaw`` (2,): cos and sin of the gripper's yaw about the vertical.
+- ``gripper`` (3,): opening width / max width, left pad touching, right pad touching (0/1).
+- ``joint_pos`` (7,): arm joint angles (rad).
+- ``region_centroid`` (3,): score-weighted centroid of the predicted goal region.
+- ``region_extent`` (3,): standard deviation of the region's points along the gripper axes.
+- ``region_normal`` (3,): unit outward normal estimate of the region (toward the camera side).
+- ``region_points`` (K, 3): the K best-scored region points; ``region_scores`` (K,) their scores.
+- ``region_size`` (1,): fraction of the object's cloud in the predicted region (0: nothing found).
+- ``object_pos`` (3,): the object's bounding-box centre.
+- ``goal_embedding`` (D,): the goal phrase's text embedding (only with ``goal_embedding=True``).
+
+``"depth"`` adds ``depth`` and ``affordance_mask``: (1, H, W) uint8 images aligned pixel for
+pixel, channel-first for SB3's ``NatureCNN``. Depth maps ``depth_range`` linearly to 1..255 (0 = no
+reading); the mask is the goal score of the object pixel (0..255, 0 off the object).
+
+``"pointcloud"`` adds ``points`` (N, 3): the object's cloud in the gripper frame, and
+``point_scores`` (N,): each point's goal score.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+OBS_MODES = ("state", "depth", "pointcloud")
+BIG = np.float32(np.inf)
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """What the observation holds: mode, K region points, cloud size, image size, embedding size."""
+
+    obs_mode: str = "state"
+    top_k: int = 16
+    num_points: int = 2048
+    image_width: int = 64
+    image_height: int = 48
+    depth_range: tuple[float, float] = (0.2, 2.0)
+    goal_embedding_dim: int = 0
+
+    def __post_init__(self) -> None:
+        if self.obs_mode not in OBS_MODES:
+            raise ValueError(f"unknown obs_mode {self.obs_mode!r}; use one of {OBS_MODES}")
+        if self.top_k < 1:
+            raise ValueError(f"top_k must be >= 1, got {self.top_k}")
+        if self.num_points < 16:
+            raise ValueError(f"num_points must be >= 16, got {self.num_points}")
+        if self.image_width < 36 or self.image_height < 36:
+            raise ValueError(
+                f"depth images must be at least 36 x 36 for SB3's CNN, got {self.image_width} x {self.image_height}"
+            )
+
+
+def _box(*shape: int, low: float = -BIG, high: float = BIG) -> spaces.Box:
+    return spaces.Box(low=np.float32(low), high=np.float32(high), shape=shape, dtype=np.float32)
+
+
+def observation_space(cfg: ObservationConfig) -> spaces.Dict:
+    """The ``Dict`` space of ``cfg.obs_mode``."""
+    entries: dict[str, spaces.Space] = {
+        "tcp_pos": _box(3),
+        "tcp_vel": _box(3),
+        "tcp_yaw": _box(2, low=-1.0, high=1.0),
+        "gripper": _box(3, low=0.0, high=1.0),
+        "joint_pos": _box(7, low=-np.pi, high=np.pi),
+        "region_centroid": _box(3),
+        "region_extent": _box(3, low=0.0),
+        "region_normal": _box(3, low=-1.0, high=1.0),
+        "region_points": _box(cfg.top_k, 3),
+        "region_scores": _box(cfg.top_k, low=0.0, high=1.0),
+        "region_size": _box(1, low=0.0, high=1.0),
+        "object_pos": _box(3),
+    }
+    if cfg.goal_embedding_dim:
+        entries["goal_embedding"] = _box(cfg.goal_embedding_dim)
+    if cfg.obs_mode == "depth":
+        img = (1, cfg.image_height, cfg.image_width)
+        entries["depth"] = spaces.Box(0, 255, img, dtype=np.uint8)
+        entries["affordance_mask"] = spaces.Box(0, 255, img, dtype=np.uint8)
+    elif cfg.obs_mode == "pointcloud":
+        entries["points"] = _box(cfg.num_points, 3)
+        entries["point_scores"] = _box(cfg.num_points, low=0.0, high=1.0)
+    return spaces.Dict(entries)
+
+
+@dataclass
+class Proprio:
+    """The robot's own state at one step (world frame)."""
+
+    tcp_pos: np.ndarray
+    tcp_mat: np.ndarray
+    tcp_vel: np.ndarray
+    yaw: float
+    gripper_width: float  # normalised to [0, 1]
+    pad_contacts: np.ndarray  # (2,) 0/1
+    joint_pos: np.ndarray  # (7,)
+
+
+@dataclass
+class RegionSummary:
+    """The predicted goal region in the world frame, prepared once per perception run."""
+
+    region: np.ndarray  # (M, 3) object-frame points in the region (or the best points)
+    weights: np.ndarray  # (M,) their scores
+    top_points: np.ndarray  # (K, 3) object frame
+    top_scores: np.ndarray  # (K,)
+    normal: np.ndarray  # (3,) object frame, unit
+    size: float
+
+    @classmethod
+    def from_cloud(cls, points: np.ndarray, scores: np.ndarray, in_region: np.ndarray, normals: np.ndarray,
+                   top_k: int) -> "RegionSummary":
+        """Summarise a scored cloud (object frame): the region, its K best points, its normal."""
+        n = len(points)
+        order = np.argsort(-scores, kind="stable")
+        if in_region.sum() >= 3:
+            idx = np.flatnonzero(in_region)
+        else:  # nothing (or almost nothing) predicted: the best-scored points stand for the region
+            idx = order[: min(top_k, n)]
+        top = order[: min(top_k, n)]
+        if len(top) < top_k:  # a tiny cloud: repeat the best points
+            top = np.resize(top, top_k)
+        w = np.maximum(scores[idx], 1e-6)
+        nrm = (normals[idx] * w[:, None]).sum(axis=0)
+        norm = float(np.linalg.norm(nrm))
+        nrm = nrm / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
+        return cls(region=points[idx], weights=w, top_points=points[top], top_scores=scores[top],
+                   normal=nrm, size=float(in_region.sum()) / max(n, 1))
+
+
+def object_centre(obj_pos: np.ndarray, obj_mat: np.ndarray, centre_local: np.ndarray) -> np.ndarray:
+    """World position of the object's bounding-box centre."""
+    return obj_pos + obj_mat @ centre_local
+
+
+class ObservationBuilder:
+    """Turns the robot state, the tracked region and (for depth) the current image into an obs."""
+
+    def __init__(self, cfg: ObservationConfig, table_centre: np.ndarray) -> None:
+        self.cfg = cfg
+        self.space = observation_space(cfg)
+        self.table_centre = np.asarray(table_centre, dtype=np.float64)
+
+    def state(self, proprio: Proprio, region: RegionSummary, obj_pos: np.ndarray, obj_mat: np.ndarray,
+              centre_local: np.ndarray, goal_embedding: np.ndarray | None) -> dict[str, np.ndarray]:
+        """The ``state`` entries (shared by every mode)."""
+        tcp, rt = proprio.tcp_pos, proprio.tcp_mat
+        # object frame -> gripper frame in one affine map: R_g^T (R_o p + t_o - tcp)
+        rot = rt.T @ obj_mat
+        off = rt.T @ (obj_pos - tcp)
+        reg = region.region @ rot.T + off
+        w = region.weights / region.weights.sum()
+        centroid = w @ reg
+        extent = np.sqrt(np.maximum(w @ (reg - centroid) ** 2, 0.0))
+        obs = {
+            "tcp_pos": (tcp - self.table_centre).astype(np.float32),
+            "tcp_vel": proprio.tcp_vel.astype(np.float32),
+            "tcp_yaw": np.array([np.cos(proprio.yaw), np.sin(proprio.yaw)], dtype=np.float32),
+            "gripper": np.array([np.clip(proprio.gripper_width, 0.0, 1.0), *proprio.pad_contacts], dtype=np.float32),
+            "joint_pos": np.clip(proprio.joint_pos, -np.pi, np.pi).astype(np.float32),
+            "region_centroid": centroid.astype(np.float32),
+            "region_extent": extent.astype(np.float32),
+            "region_normal": np.clip(rot @ region.normal, -1.0, 1.0).astype(np.float32),
+            "region_points": (region.top_points @ rot.T + off).astype(np.float32),
+            "region_scores": np.clip(region.top_scores, 0.0, 1.0).astype(np.float32),
+            "region_size": np.array([region.size], dtype=np.float32),
+            "object_pos": (rot @ centre_local + off).astype(np.float32),
+        }
+        if self.cfg.goal_embedding_dim:
+            obs["goal_embedding"] = np.asarray(goal_embedding, dtype=np.float32)
+        return obs
+
+    def pointcloud(self, proprio: Proprio, points_obj: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray,
+                   obj_mat: np.ndarray) -> dict[str, np.ndarray]:
+        """The ``pointcloud`` entries: the object's cloud in the gripper frame and its goal scores."""
+        rt = proprio.tcp_mat
+        rot = rt.T @ obj_mat
+        off = rt.T @ (obj_pos - proprio.tcp_pos)
+        return {
+            "points": (points_obj @ rot.T + off).astype(np.float32),
+            "point_scores": np.clip(scores, 0.0, 1.0).astype(np.float32),
+        }
+
+    def depth_image(self, depth: np.ndarray) -> np.ndarray:
+        """(1, H, W) uint8 depth: ``depth_range`` mapped to 1..255, 0 where there is no reading."""
+        lo, hi = self.cfg.depth_range
+        scaled = 1.0 + 254.0 * np.clip((depth - lo) / (hi - lo), 0.0, 1.0)
+        return np.where(depth > 0, scaled, 0.0).astype(np.uint8)[None]
+
+
+def project_scores(points_world: np.ndarray, scores: np.ndarray, depth: np.ndarray, cam_pos: np.ndarray,
+                   cam_mat: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                   tolerance: float = 0.015) -> np.ndarray:
+    """(1, H, W) uint8 affordance mask aligned with ``depth``: scored points splatted onto pixels.
+
+    A point marks its pixel only if it is visible there (its depth within ``tolerance`` of the
+    rendered depth), so the arm in front of the object hides the mask as it hides the object.
+    Each pixel keeps the highest score that lands on it (0..255).
+    """
+    h, w = depth.shape
+    local = (points_world - cam_pos) @ cam_mat  # camera frame: x right, y up, looking along -z
+    z = -local[:, 2]
+    front = z > 1e-6
+    u = np.floor(fx * local[:, 0] / np.where(front, z, 1.0) + cx).astype(np.int64)
+    v = np.floor(-fy * local[:, 1] / np.where(front, z, 1.0) + cy).astype(np.int64)
+    ok = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    u, v, z, s = u[ok], v[ok], z[ok], scores[ok]
+    d = depth[v, u]
+    vis = (d > 0) & (np.abs(d - z) <= tolerance)
+    out = np.zeros(h * w, dtype=np.float64)
+    np.maximum.at(out, v[vis] * w + u[vis], s[vis])
+    return np.round(255.0 * np.clip(out, 0.0, 1.0)).astype(np.uint8).reshape(1, h, w)

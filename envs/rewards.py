@@ -1,0 +1,78 @@
+"""Rewards: ``reward_mode="dense"`` (staged shaping toward the ground-truth region) or ``"sparse"``.
+
+Dense Touch follows the learning probe of design.md section 7 (what made touching learnable by
+PPO in minutes): minus the distance from the tool centre to the nearest ground-truth region
+point, plus a success bonus, minus a penalty for shoving the object away.
+
+Dense Grasp is staged (reach, align, close, lift, hold), each stage bounded so a later stage
+always pays more than an earlier one:
+
+- reach: ``1 - tanh(10 d)`` with ``d`` the tool-centre distance to the region;
+- align: up to 1 for pads touching the object, counted only for contacts in the goal region;
+- close: 1 when both pads touch the object in the region;
+- lift: up to 2 for raising the object (while grasped in the region) toward ``LIFT_HEIGHT``;
+- hold: ``HOLD_BONUS`` each step the lifted grasp lasts, and ``SUCCESS_BONUS`` on success.
+
+Sparse: 1 on a success step, 0 otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from openad_gym.envs.success import LIFT_HEIGHT
+
+REWARD_MODES = ("dense", "sparse")
+SUCCESS_BONUS = 10.0
+HOLD_BONUS = 1.0
+PUSH_PENALTY = 5.0  # per metre the object is shoved from where it rested (Touch)
+
+
+def check_reward_mode(mode: str) -> str:
+    if mode not in REWARD_MODES:
+        raise ValueError(f"unknown reward_mode {mode!r}; use one of {REWARD_MODES}")
+    return mode
+
+
+@dataclass
+class TouchTerms:
+    """The quantities a Touch reward is made of (also reported in ``info["reward_terms"]``)."""
+
+    distance: float  # tool centre to the nearest ground-truth region point (m)
+    displacement: float  # object shift from its resting place (m)
+    success: bool
+
+
+def touch_reward(mode: str, t: TouchTerms) -> float:
+    """Touch reward for one step."""
+    if mode == "sparse":
+        return float(t.success)
+    return -t.distance - PUSH_PENALTY * max(t.displacement - 0.01, 0.0) + (SUCCESS_BONUS if t.success else 0.0)
+
+
+@dataclass
+class GraspTerms:
+    """The quantities a Grasp reward is made of."""
+
+    distance: float  # tool centre to the nearest ground-truth region point (m)
+    pads_touching: int  # pads (0-2) with a contact in the goal region
+    grasped: bool  # both pads on the object in the goal region
+    height_gain: float  # object rise above its resting height (m)
+    holding: bool  # lifted grasp this step
+    success: bool
+
+
+def grasp_reward(mode: str, t: GraspTerms) -> float:
+    """Grasp reward for one step (see the module doc for the stages)."""
+    if mode == "sparse":
+        return float(t.success)
+    reward = 1.0 - math.tanh(10.0 * t.distance)
+    reward += 0.5 * min(t.pads_touching, 2)
+    if t.grasped:
+        reward += 1.0 + 2.0 * min(max(t.height_gain, 0.0) / LIFT_HEIGHT, 1.0)
+    if t.holding:
+        reward += HOLD_BONUS
+    if t.success:
+        reward += SUCCESS_BONUS
+    return reward

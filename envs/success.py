@@ -1,0 +1,149 @@
+"""Success checks for Touch and Grasp, scored by the object library's one labelling function.
+
+Contacts between the gripper's finger geoms and the object's geoms are read from MuJoCo's contact
+list, mapped into the object frame and scored with ``ObjectInstance.soft_labels`` (with the
+surface normals there, so an inner wall and the outer wall at the same place are told apart).
+Nothing here re-derives labels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from openad_gym.objects.base import ObjectInstance
+from openad_gym.vocabulary import AFFORDANCES
+
+REGION_THRESHOLD = 0.5
+"""A contact point is in the goal region when its ground-truth score is at least this."""
+
+LIFT_HEIGHT = 0.05
+"""Grasp: the object must rise this far (m) above its resting height."""
+
+HOLD_TIME = 0.5
+"""Grasp: seconds the lifted grasp must last."""
+
+
+@dataclass
+class Contacts:
+    """Finger-object contacts of one step: world points, which finger (pad index), goal scores."""
+
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    finger: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def count(self) -> int:
+        return int(len(self.points))
+
+    def in_region(self) -> np.ndarray:
+        """Boolean per contact: ground-truth goal score >= ``REGION_THRESHOLD``."""
+        return self.scores >= REGION_THRESHOLD
+
+    def summary(self) -> dict:
+        """Plain-python summary for ``info["contacts"]``."""
+        n_fingers = int(self.finger.max()) + 1 if self.count else 0
+        return {
+            "count": self.count,
+            "in_region": int(self.in_region().sum()),
+            "max_score": float(self.scores.max()) if self.count else 0.0,
+            "fingers": sorted(int(f) for f in set(self.finger.tolist())) if n_fingers else [],
+            "points": self.points.round(5).tolist(),
+            "scores": self.scores.round(4).tolist(),
+        }
+
+
+def world_to_object(points: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
+    """World points (N, 3) into the frame of a body at ``obj_pos`` with rotation ``obj_mat`` (3, 3)."""
+    return (points - obj_pos) @ obj_mat
+
+
+def object_to_world(points: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
+    """Object-frame points (N, 3) into the world frame."""
+    return points @ obj_mat.T + obj_pos
+
+
+class ContactReader:
+    """Reads finger-object contacts from ``MjData`` and scores them for one affordance.
+
+    ``finger_geoms`` is a list of geom-id groups, one per finger (pad); ``object_geoms`` the
+    object's geom ids; ``object_body`` the body whose frame is the object frame.
+    """
+
+    def __init__(self, model: mujoco.MjModel, finger_geoms: list[list[int]], object_geoms: list[int],
+                 object_body: int) -> None:
+        self.model = model
+        self.object_body = object_body
+        self._finger_of = np.full(model.ngeom, -1, dtype=np.int64)
+        for k, group in enumerate(finger_geoms):
+            self._finger_of[np.asarray(group, dtype=np.int64)] = k
+        self._is_object = np.zeros(model.ngeom, dtype=bool)
+        self._is_object[np.asarray(object_geoms, dtype=np.int64)] = True
+        self.n_fingers = len(finger_geoms)
+
+    def read(self, data: mujoco.MjData, obj: ObjectInstance, affordance: str) -> Contacts:
+        """The current finger-object contacts with their ground-truth scores for ``affordance``."""
+        n = data.ncon
+        if n == 0:
+            return Contacts()
+        geom = data.contact.geom[:n]
+        g1, g2 = geom[:, 0], geom[:, 1]
+        f1, f2 = self._finger_of[g1], self._finger_of[g2]
+        o1, o2 = self._is_object[g1], self._is_object[g2]
+        hit = ((f1 >= 0) & o2) | ((f2 >= 0) & o1)
+        hit &= data.contact.dist[:n] <= 1e-3  # active (penetrating or touching), not just in margin
+        if not hit.any():
+            return Contacts()
+        finger = np.where(f1 >= 0, f1, f2)[hit]
+        points = np.array(data.contact.pos[:n][hit])
+        scores = score_points(points, data, self.object_body, obj, affordance)
+        return Contacts(points=points, finger=finger, scores=scores)
+
+
+def score_points(points_world: np.ndarray, data: mujoco.MjData, object_body: int, obj: ObjectInstance,
+                 affordance: str) -> np.ndarray:
+    """Ground-truth score of ``affordance`` at world points on the object's surface."""
+    local = world_to_object(points_world, data.xpos[object_body], data.xmat[object_body].reshape(3, 3))
+    normals = obj.normals_at(local)
+    return obj.soft_labels(local, normals)[:, AFFORDANCES.index(affordance)]
+
+
+def touch_success(contacts: Contacts) -> bool:
+    """Touch: some fingertip contact point lies in the goal region."""
+    return bool(contacts.count and contacts.in_region().any())
+
+
+def pads_in_region(contacts: Contacts, n_pads: int = 2) -> bool:
+    """Every pad touches the object, and each pad has a contact in the goal region."""
+    if contacts.count == 0:
+        return False
+    good = contacts.in_region()
+    return all(bool(good[contacts.finger == k].any()) for k in range(n_pads))
+
+
+def both_pads_touch(contacts: Contacts, n_pads: int = 2) -> bool:
+    """Every pad touches the object (anywhere)."""
+    return contacts.count > 0 and all(bool((contacts.finger == k).any()) for k in range(n_pads))
+
+
+@dataclass
+class GraspTracker:
+    """Grasp success over time: pads in the region, object lifted ``lift`` m, for ``hold`` s."""
+
+    dt: float
+    lift: float = LIFT_HEIGHT
+    hold: float = HOLD_TIME
+    held_for: float = 0.0
+
+    def reset(self) -> None:
+        self.held_for = 0.0
+
+    def update(self, grasped_in_region: bool, height_gain: float) -> bool:
+        """Advance one control step; True once the lifted grasp has lasted ``hold`` seconds."""
+        if grasped_in_region and height_gain >= self.lift:
+            self.held_for += self.dt
+        else:
+            self.held_for = 0.0
+        return self.held_for >= self.hold - 1e-9

@@ -1,0 +1,66 @@
+"""Goal sets: training labels, synonyms, files, user lists, and the per-category filter."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from openad_gym.envs.goals import (Goal, goals_for_category, load_goal_file, resolve_goal_set, synonym_goals,
+                                   training_goals)
+from openad_gym.vocabulary import AFFORDANCES, SYNONYM_LABELS
+
+
+def test_training_goals_are_the_18_labels_and_seen():
+    goals = training_goals()
+    assert [g.phrase for g in goals] == list(AFFORDANCES)
+    assert all(g.seen and g.phrase == g.affordance for g in goals)
+
+
+def test_synonyms_map_to_their_training_class_and_are_unseen():
+    goals = synonym_goals()
+    assert len(goals) == 18
+    by_phrase = {g.phrase: g.affordance for g in goals}
+    assert by_phrase["grab"] == "grasp" and by_phrase["take a seat"] == "sittable" and by_phrase["jab"] == "stab"
+    assert not any(g.seen for g in goals)
+    assert "none" not in by_phrase and set(by_phrase) <= set(SYNONYM_LABELS)
+
+
+def test_resolve_all_and_unknown():
+    assert len(resolve_goal_set("all")) == 36
+    with pytest.raises(ValueError, match="unknown goal_set 'bogus'"):
+        resolve_goal_set("bogus")
+    with pytest.raises(ValueError, match="empty list"):
+        resolve_goal_set([])
+
+
+def test_user_list_and_bad_affordance():
+    goals = resolve_goal_set([("pick it up by the handle", "grasp"), ("grasp", "grasp")])
+    assert goals[0].affordance == "grasp" and not goals[0].seen and goals[1].seen
+    with pytest.raises(ValueError, match="unknown affordance 'hold'"):
+        Goal("hold it", "hold", False)
+    with pytest.raises(ValueError, match="non-empty"):
+        Goal("  ", "grasp", False)
+
+
+def test_goal_files(tmp_path):
+    j = tmp_path / "g.json"
+    j.write_text(json.dumps({"sip from": "pourable", "press": "press"}))
+    goals = load_goal_file(j)
+    assert [(g.phrase, g.affordance, g.seen) for g in goals] == [("sip from", "pourable", False),
+                                                                ("press", "press", True)]
+    t = tmp_path / "g.txt"
+    t.write_text("# comment\nhold the handle: grasp\n\nfill: contain\n")
+    assert [g.phrase for g in resolve_goal_set(str(t))] == ["hold the handle", "fill"]
+    bad = tmp_path / "bad.txt"
+    bad.write_text("no colon here\n")
+    with pytest.raises(ValueError, match="line 1"):
+        load_goal_file(bad)
+    with pytest.raises(FileNotFoundError):
+        load_goal_file(tmp_path / "missing.json")
+
+
+def test_goals_for_category_keeps_only_its_affordances():
+    mug = goals_for_category(resolve_goal_set("all"), "Mug")
+    assert {g.affordance for g in mug} == {"contain", "pourable", "wrap_grasp", "grasp"}
+    assert {g.phrase for g in mug} >= {"grasp", "grab", "pour", "wrap"}
