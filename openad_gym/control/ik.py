@@ -1,0 +1,274 @@
+"""Differential inverse kinematics for the iiwa 14 with mink: tool-centre pose -> joint targets.
+
+Each control step, :meth:`IKController.compute` runs a few mink ``solve_ik`` iterations (daqp)
+with a ``FrameTask`` on the ``tcp`` site, a ``PostureTask`` pulling toward the home pose, and the
+``ConfigurationLimit``, ``VelocityLimit`` and ``CollisionAvoidanceLimit`` (gripper and wrist vs
+tabletop) constraints, and returns the integrated joint positions as servo targets. The controller
+keeps its own commanded configuration and re-syncs it to the measured one when the arm lags far
+behind (e.g. blocked by a contact). A QP without a solution never raises into the step loop: the
+last safe target is kept and ``n_failures`` / ``last_failed`` report it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mink
+import mujoco
+import numpy as np
+
+from openad_gym.control.robot import (
+    ARM_JOINTS,
+    GRIPPER_GEOMS,
+    HOME_Q,
+    JOINT_SPEED_LIMITS,
+    TCP_SITE,
+    arm_qpos_adr,
+    name_ids,
+)
+
+# The tool points straight down (tool z = world -z, tool x = world -x) with its fingers closing along
+# world y at yaw 0: the pose of the planar home configuration with joint 7 at 0.
+TOP_DOWN_QUAT = np.array([0.0, 0.0, 1.0, 0.0])
+
+
+def top_down_quat(yaw: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of the tool pointing down, turned by ``yaw`` about the world z axis."""
+    rz = np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, rz, TOP_DOWN_QUAT)
+    return out
+
+
+def quat_angle(q1: np.ndarray, q2: np.ndarray) -> float:
+    """Angle (rad) of the rotation between two unit quaternions."""
+    return float(2.0 * np.arccos(np.clip(abs(float(np.dot(q1, q2))), 0.0, 1.0)))
+
+
+@dataclass
+class IKConfig:
+    """Settings of :class:`IKController` (SI units; workspace in world coordinates)."""
+
+    dt: float = 0.05  # control period the joint velocity limits apply over
+    iterations: int = 2  # solve_ik calls per compute()
+    solver: str = "daqp"
+    position_cost: float = 1.0
+    orientation_cost: float = 0.5
+    posture_cost: float = 1e-3
+    lm_damping: float = 1e-4
+    damping: float = 1e-6
+    velocity_scale: float = 1.0  # fraction of the iiwa's rated joint speeds
+    collision_avoidance: bool = True
+    collision_geoms: tuple[str, ...] = GRIPPER_GEOMS + ("link7_col", "link6_col")
+    obstacle_geoms: tuple[str, ...] = ("table_top",)
+    min_distance: float = 0.003  # m, kept between the gripper and the tabletop
+    detection_distance: float = 0.05  # m, pairs closer than this become constraints
+    workspace_lo: tuple[float, float, float] = (0.25, -0.55, 0.0)
+    workspace_hi: tuple[float, float, float] = (1.0, 0.55, 0.7)
+    resync_tolerance: float = 0.15  # rad; commanded vs measured joint gap that triggers a re-sync
+    posture: tuple[float, ...] = tuple(HOME_Q)
+
+    def __post_init__(self) -> None:
+        if self.dt <= 0:
+            raise ValueError(f"IKConfig: dt must be > 0, got {self.dt}")
+        if self.iterations < 1:
+            raise ValueError(f"IKConfig: iterations must be >= 1, got {self.iterations}")
+        if np.any(np.asarray(self.workspace_lo) >= np.asarray(self.workspace_hi)):
+            raise ValueError(f"IKConfig: workspace_lo {self.workspace_lo} must be below workspace_hi {self.workspace_hi}")
+        if len(self.posture) != 7:
+            raise ValueError(f"IKConfig: posture must have 7 joint angles, got {len(self.posture)}")
+
+
+@dataclass(frozen=True)
+class ClipInfo:
+    """What :meth:`IKController.set_target` did with a requested position."""
+
+    requested: np.ndarray
+    applied: np.ndarray
+    clipped: bool
+    axes: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=bool))  # which axes were clipped
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of a static :meth:`IKController.solve`."""
+
+    q: np.ndarray
+    converged: bool
+    iterations: int
+    position_error: float
+    orientation_error: float
+
+
+class IKController:
+    """mink differential IK on the arm-only kinematic model (seven dofs, see ``envs.scene.ik_spec``)."""
+
+    def __init__(self, model: mujoco.MjModel, config: IKConfig | None = None) -> None:
+        self.config = cfg = config or IKConfig()
+        if model.nq != 7:
+            raise ValueError(
+                f"IKController needs the 7-dof arm model (nq=7, fingers welded), got nq={model.nq}; "
+                "build it with openad_gym.envs.scene.ik_spec(...).compile()"
+            )
+        name_ids(model, mujoco.mjtObj.mjOBJ_JOINT, ARM_JOINTS)
+        name_ids(model, mujoco.mjtObj.mjOBJ_SITE, (TCP_SITE,))
+        self.model = model
+        self.configuration = mink.Configuration(model)
+        self.frame_task = mink.FrameTask(
+            TCP_SITE, "site", position_cost=cfg.position_cost, orientation_cost=cfg.orientation_cost,
+            lm_damping=cfg.lm_damping,
+        )
+        self.posture_task = mink.PostureTask(model, cost=cfg.posture_cost)
+        self.posture_task.set_target(np.asarray(cfg.posture, dtype=float))
+        self.tasks = [self.frame_task, self.posture_task]
+        self.lower = model.jnt_range[:, 0].copy()
+        self.upper = model.jnt_range[:, 1].copy()
+        velocities = {name: cfg.velocity_scale * v for name, v in zip(ARM_JOINTS, JOINT_SPEED_LIMITS)}
+        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, velocities)]
+        if cfg.collision_avoidance:
+            name_ids(model, mujoco.mjtObj.mjOBJ_GEOM, cfg.collision_geoms + cfg.obstacle_geoms)
+            self.limits.append(mink.CollisionAvoidanceLimit(
+                model, geom_pairs=[(list(cfg.collision_geoms), list(cfg.obstacle_geoms))],
+                minimum_distance_from_collisions=cfg.min_distance,
+                collision_detection_distance=cfg.detection_distance,
+            ))
+        self._static_limits: list[mink.Limit] = [mink.ConfigurationLimit(model)]
+        self.ws_lo = np.asarray(cfg.workspace_lo, dtype=float)
+        self.ws_hi = np.asarray(cfg.workspace_hi, dtype=float)
+        self.n_failures = 0
+        self.last_failed = False
+        self.n_resyncs = 0
+        self._adr_model: mujoco.MjModel | None = None
+        self._adr = np.arange(7)
+        self.reset(np.asarray(cfg.posture, dtype=float))
+
+    # State ---------------------------------------------------------------------------------------
+    def reset(self, q: np.ndarray) -> None:
+        """Start from joint angles ``q``; the target becomes the tool pose there (the arm holds)."""
+        q = self._checked_q(q, "reset")
+        self.configuration.update(np.clip(q, self.lower, self.upper))
+        pose = self.configuration.get_transform_frame_to_world(TCP_SITE, "site")
+        self.target_pos = pose.translation().copy()
+        self.target_quat = pose.rotation().wxyz.copy()
+        self.frame_task.set_target(pose)
+        self.last_failed = False
+
+    @property
+    def q(self) -> np.ndarray:
+        """The commanded joint configuration (the latest targets)."""
+        return self.configuration.q.copy()
+
+    def tcp_pose(self, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Tool-centre position and quaternion at ``q`` (the commanded q by default)."""
+        if q is not None:
+            saved = self.configuration.q.copy()
+            self.configuration.update(self._checked_q(q, "tcp_pose"))
+        pose = self.configuration.get_transform_frame_to_world(TCP_SITE, "site")
+        out = pose.translation().copy(), pose.rotation().wxyz.copy()
+        if q is not None:
+            self.configuration.update(saved)
+        return out
+
+    # Targets -------------------------------------------------------------------------------------
+    def set_target(self, pos: np.ndarray, yaw: float | None = None, quat: np.ndarray | None = None) -> ClipInfo:
+        """Set the tool-centre target: position, and a top-down yaw or a full quaternion (w, x, y, z).
+
+        With neither ``yaw`` nor ``quat`` the current target orientation is kept. Positions outside
+        the workspace box are clipped to it (see the returned :class:`ClipInfo`). Non-finite values
+        are a ValueError and leave the target unchanged, so the arm holds.
+        """
+        p = np.asarray(pos, dtype=float).ravel()
+        if p.shape != (3,):
+            raise ValueError(f"set_target: pos must have 3 entries, got shape {np.shape(pos)}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"set_target: non-finite position {p}; target unchanged, arm holds")
+        if quat is not None:
+            qt = np.asarray(quat, dtype=float).ravel()
+            if qt.shape != (4,) or not np.all(np.isfinite(qt)) or np.linalg.norm(qt) < 1e-9:
+                raise ValueError(f"set_target: quat must be 4 finite numbers, not all zero, got {quat}")
+            qt = qt / np.linalg.norm(qt)
+        elif yaw is not None:
+            if not np.isfinite(yaw):
+                raise ValueError(f"set_target: non-finite yaw {yaw}; target unchanged, arm holds")
+            qt = top_down_quat(float(yaw))
+        else:
+            qt = self.target_quat
+        applied = np.clip(p, self.ws_lo, self.ws_hi)
+        axes = applied != p
+        self.target_pos, self.target_quat = applied, qt
+        self.frame_task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(wxyz=qt), applied))
+        return ClipInfo(requested=p, applied=applied.copy(), clipped=bool(axes.any()), axes=axes)
+
+    # Solving -------------------------------------------------------------------------------------
+    def compute(self, data: mujoco.MjData | None = None) -> np.ndarray:
+        """Joint position targets (7,) for this control step, from the measured state in ``data``.
+
+        ``data`` may belong to any model built from the robot spec (the arm joints are found by
+        name); ``None`` iterates from the commanded configuration alone.
+        """
+        cfg = self.config
+        if data is not None:
+            if data.model is not self._adr_model:
+                self._adr = arm_qpos_adr(data.model)
+                self._adr_model = data.model
+            q_meas = data.qpos[self._adr]
+            if np.all(np.isfinite(q_meas)) and np.max(np.abs(q_meas - self.configuration.q)) > cfg.resync_tolerance:
+                self.configuration.update(np.clip(q_meas, self.lower, self.upper))
+                self.n_resyncs += 1
+        dt = cfg.dt / cfg.iterations
+        self.last_failed = False
+        for _ in range(cfg.iterations):
+            safe = self.configuration.q.copy()
+            try:
+                vel = mink.solve_ik(self.configuration, self.tasks, dt, cfg.solver, damping=cfg.damping,
+                                    limits=self.limits)
+            except mink.NoSolutionFound:
+                vel = None
+            if vel is None or not np.all(np.isfinite(vel)):
+                self.configuration.update(safe)
+                self.n_failures += 1
+                self.last_failed = True
+                break
+            self.configuration.integrate_inplace(vel, dt)
+        q = np.clip(self.configuration.q, self.lower, self.upper)
+        return q
+
+    def errors(self, q: np.ndarray | None = None) -> tuple[float, float]:
+        """Position (m) and orientation (rad) error of the tool at ``q`` (commanded q by default) to the target."""
+        pos, quat = self.tcp_pose(q)
+        return float(np.linalg.norm(pos - self.target_pos)), quat_angle(quat, self.target_quat)
+
+    def solve(self, pos: np.ndarray, yaw: float | None = None, quat: np.ndarray | None = None,
+              q0: np.ndarray | None = None, max_iterations: int = 50, pos_tol: float = 2e-3,
+              rot_tol: float = 0.02) -> IKResult:
+        """Static IK: iterate from ``q0`` (commanded q by default) until the target pose is reached.
+
+        Uses only the joint limits (no velocity or collision limits), so it answers "which joint
+        angles put the tool there". The controller's commanded state is left as it was; the
+        target becomes the one given here.
+        """
+        saved = self.configuration.q.copy()
+        self.set_target(pos, yaw=yaw, quat=quat)
+        self.configuration.update(self._checked_q(saved if q0 is None else q0, "solve"))
+        converged, it = False, 0
+        pe, re = self.errors()
+        while it < max_iterations and not (converged := pe <= pos_tol and re <= rot_tol):
+            try:
+                vel = mink.solve_ik(self.configuration, self.tasks, 1.0, self.config.solver,
+                                    damping=self.config.damping, limits=self._static_limits)
+            except mink.NoSolutionFound:
+                break
+            self.configuration.integrate_inplace(vel, 1.0)
+            it += 1
+            pe, re = self.errors()
+        converged = pe <= pos_tol and re <= rot_tol
+        result = IKResult(self.configuration.q.copy(), converged, it, pe, re)
+        self.configuration.update(saved)
+        return result
+
+    @staticmethod
+    def _checked_q(q: np.ndarray, where: str) -> np.ndarray:
+        q = np.asarray(q, dtype=float).ravel()
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{where}: q must be 7 finite joint angles, got {q}")
+        return q
