@@ -1,0 +1,99 @@
+"""The agents' subcommands: ``openad-gym train``, ``openad-gym evaluate``, ``openad-gym demo``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def _json_dict(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"--env-kwargs is not valid JSON ({err}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return value
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``train``, ``evaluate`` and ``demo`` to the top-level parser."""
+    p = sub.add_parser("train", help="train a PPO (or SAC) agent on an openad-gym env")
+    p.add_argument("--env", required=True, help="env id, e.g. OpenADTouch-v0")
+    p.add_argument("--algo", default="ppo", help="ppo (default) or sac")
+    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the YAML's)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None, help="run folder (default runs/<env>_<algo>_s<seed>)")
+    p.add_argument("--resume", type=Path, default=None, help="checkpoint folder or run folder to resume")
+    p.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
+    p.add_argument("--vec-env", choices=("dummy", "subproc"), default=None)
+    p.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=None)
+    p.add_argument("--checkpoint-freq", type=int, default=None, help="env steps between checkpoints")
+    p.add_argument("--hyperparams", type=Path, default=None, help="folder of <env id>.yaml files")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+
+    e = sub.add_parser("evaluate", help="language-conditioned success rates of a policy")
+    e.add_argument("--env", required=True)
+    e.add_argument("--policy", default="default", help="policy folder | default | scripted | random")
+    e.add_argument("--goals", default="train", help="train | synonyms | all | goal file")
+    e.add_argument("--episodes", type=int, default=100)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--perception", default="detector", help="detector, oracle or detector,oracle")
+    e.add_argument("--out", type=Path, default=None, help="report folder (JSON, CSV, PNG, videos)")
+    e.add_argument("--video", type=int, default=0, help="record the first K episodes")
+    e.add_argument("--env-kwargs", type=_json_dict, default={})
+    e.add_argument("--no-progress", action="store_true")
+    e.set_defaults(func=_evaluate)
+
+    d = sub.add_parser("demo", help="the main job: shipped policies on both envs, success table + chart")
+    d.add_argument("--episodes", type=int, default=36, help="episodes per env")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--out", type=Path, default=Path("runs/demo"))
+    d.add_argument("--no-progress", action="store_true")
+    d.set_defaults(func=_demo)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from openad_gym.agents.config import HYPERPARAMS_DIR
+    from openad_gym.agents.train import TrainSettings, train
+
+    result = train(TrainSettings(
+        env_id=args.env, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed,
+        out=args.out, resume=args.resume, env_kwargs=args.env_kwargs, vec_env=args.vec_env,
+        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
+        hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
+        progress_bar=not args.no_progress,
+    ))
+    state = "interrupted" if result.interrupted else "done"
+    print(f"{state}: {result.num_timesteps} steps in {result.wall_s:.0f} s; run folder {result.out}"
+          + ("" if result.interrupted else f"; final policy {result.final}")
+          + (f"; best policy {result.best}" if result.best else ""))
+    return 130 if result.interrupted else 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from openad_gym.agents.evaluate import EvalSettings, evaluate
+
+    perceptions = tuple(p.strip() for p in args.perception.split(",") if p.strip())
+    result = evaluate(EvalSettings(
+        env_id=args.env, policy=args.policy, goals=args.goals, episodes=args.episodes, seed=args.seed,
+        perceptions=perceptions, out=args.out, video=args.video, env_kwargs=args.env_kwargs,
+        progress_bar=not args.no_progress,
+    ))
+    print(result.table)
+    if result.paths:
+        print("wrote " + ", ".join(str(p) for p in result.paths.values()))
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from openad_gym.agents.demo import DemoSettings, demo
+
+    return demo(DemoSettings(episodes=args.episodes, seed=args.seed, out=args.out,
+                             progress_bar=not args.no_progress))

@@ -1,0 +1,122 @@
+"""Policies the evaluator can run: a trained SB3 policy folder, the scripted baseline, random.
+
+Every policy has ``name``, ``reset(env, obs, info)`` (called after each ``env.reset``) and
+``act(obs) -> action``. ``make_policy`` resolves the ``--policy`` argument of ``evaluate``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from openad_gym.agents.policy_io import MODEL_FILE, load_vecnormalize, read_meta, resolve_policy_dir
+
+POLICY_SPECS = ("default", "scripted", "random")
+
+
+class Policy(Protocol):
+    """What the evaluator runs: reset at each episode start, then one action per observation."""
+
+    name: str
+
+    def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None: ...
+
+    def act(self, obs: Any) -> np.ndarray: ...
+
+
+class RandomPolicy:
+    """Uniformly random actions (a floor for every score)."""
+
+    def __init__(self, action_space: spaces.Space, seed: int = 0):
+        self.name = "random"
+        self.action_space = action_space
+        self.action_space.seed(seed)
+
+    def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: Any) -> np.ndarray:
+        return np.asarray(self.action_space.sample())
+
+
+class SB3Policy:
+    """A trained policy folder (model + normalisation statistics), acting deterministically."""
+
+    def __init__(self, path: Path | str, observation_space: spaces.Space | None = None,
+                 label: str | None = None):
+        from stable_baselines3 import PPO, SAC
+
+        self.path = resolve_policy_dir(path)
+        self.meta = read_meta(self.path)
+        algo = str(self.meta.get("algo", "ppo")).lower()
+        classes = {"ppo": PPO, "sac": SAC}
+        if algo not in classes:
+            raise ValueError(f"policy {self.path}: unknown algo {algo!r} in policy.json")
+        self.model = classes[algo].load(str(self.path / MODEL_FILE), device="cpu")
+        self.vecnorm = load_vecnormalize(self.path)
+        self.name = label or f"{algo}:{self.path}"
+        if observation_space is not None:
+            check_same_space(self.model.observation_space, observation_space, self.path)
+
+    def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: Any) -> np.ndarray:
+        if self.vecnorm is not None:
+            obs = self.vecnorm.normalize_obs(obs)
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action)
+
+
+def check_same_space(policy_space: spaces.Space, env_space: spaces.Space, where: Any) -> None:
+    """Raise a ValueError naming the difference when a policy was trained on another obs space."""
+    problems: list[str] = []
+    if isinstance(policy_space, spaces.Dict) != isinstance(env_space, spaces.Dict):
+        problems.append(f"policy space {type(policy_space).__name__}, env space {type(env_space).__name__}")
+    elif isinstance(env_space, spaces.Dict):
+        pk, ek = set(policy_space.spaces), set(env_space.spaces)
+        if pk - ek:
+            problems.append(f"keys only the policy has: {sorted(pk - ek)}")
+        if ek - pk:
+            problems.append(f"keys only the env has: {sorted(ek - pk)}")
+        for key in sorted(pk & ek):
+            a, b = policy_space.spaces[key], env_space.spaces[key]
+            if a.shape != b.shape:
+                problems.append(f"{key!r}: policy shape {a.shape}, env shape {b.shape}")
+    elif policy_space.shape != env_space.shape:
+        problems.append(f"policy shape {policy_space.shape}, env shape {env_space.shape}")
+    if problems:
+        raise ValueError(
+            f"policy {where} was trained on another observation space than this env's "
+            f"(check obs_mode / env kwargs): " + "; ".join(problems)
+        )
+
+
+def shipped_policy_dir(env_id: str) -> Path:
+    """Where the shipped policy of ``env_id`` lives: ``openad_gym/assets/policies/<env id>/``."""
+    import openad_gym.assets
+
+    return Path(openad_gym.assets.__file__).parent / "policies" / env_id
+
+
+def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0) -> Policy:
+    """Resolve ``default`` (shipped), ``scripted``, ``random`` or a policy path for ``env``."""
+    if spec == "random":
+        return RandomPolicy(env.action_space, seed)
+    if spec == "scripted":
+        from openad_gym.agents.scripted import ScriptedPolicy
+
+        return ScriptedPolicy(env_id)
+    if spec == "default":
+        path = shipped_policy_dir(env_id)
+        if not (path / MODEL_FILE).is_file():
+            raise FileNotFoundError(
+                f"no shipped policy for {env_id} (expected {path / MODEL_FILE}); train one with "
+                f"`openad-gym train --env {env_id}` and pass its folder to --policy"
+            )
+        return SB3Policy(path, env.observation_space, label=f"shipped PPO ({env_id})")
+    return SB3Policy(spec, env.observation_space)

@@ -1,0 +1,193 @@
+"""Success-rate reports: Wilson intervals, grouping (goal phrase, category, seen / unseen), files.
+
+Input is a list of per-episode records (``EpisodeRecord`` from ``evaluate``); output is a summary
+dict, a JSON file (summary + every episode), a CSV of the grouped rates, a CSV of episodes, and
+a bar chart PNG with 95% Wilson intervals. All files are written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+from openad_gym.agents.policy_io import write_json_atomic
+
+Z_95 = 1.959963984540054
+"""The two-sided 95% normal quantile."""
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion ``successes / n`` (``(0, 1)`` if n = 0)."""
+    if n < 0 or successes < 0 or successes > n:
+        raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluated episode."""
+
+    episode: int
+    seed: int
+    policy: str
+    perception: str
+    goal: str
+    affordance: str
+    seen: bool
+    category: str
+    success: bool
+    length: int
+    ret: float
+    failure: str = ""
+
+
+@dataclass
+class GroupStats:
+    """Success rate (with its Wilson interval), mean episode length and return of a group."""
+
+    policy: str
+    perception: str
+    group: str        # "overall", "goal", "category", "seen"
+    key: str
+    n: int
+    successes: int
+    rate: float
+    ci_low: float
+    ci_high: float
+    mean_length: float
+    mean_return: float
+
+
+def group_stats(records: list[EpisodeRecord], policy: str, perception: str, group: str, key: str) -> GroupStats:
+    """Statistics of one group of episodes."""
+    n = len(records)
+    k = sum(r.success for r in records)
+    lo, hi = wilson_interval(k, n)
+    return GroupStats(
+        policy, perception, group, key, n, k, k / n if n else 0.0, lo, hi,
+        sum(r.length for r in records) / n if n else 0.0,
+        sum(r.ret for r in records) / n if n else 0.0,
+    )
+
+
+def summarize(records: Iterable[EpisodeRecord]) -> list[GroupStats]:
+    """Every group's statistics, per (policy, perception): overall, per goal, category, seen."""
+    by_run: dict[tuple[str, str], list[EpisodeRecord]] = defaultdict(list)
+    for r in records:
+        by_run[(r.policy, r.perception)].append(r)
+    rows: list[GroupStats] = []
+    for (policy, perception), recs in by_run.items():
+        rows.append(group_stats(recs, policy, perception, "overall", "all"))
+        for group, keyfn in (("seen", lambda r: "seen" if r.seen else "unseen"),
+                             ("goal", lambda r: r.goal), ("category", lambda r: r.category)):
+            buckets: dict[str, list[EpisodeRecord]] = defaultdict(list)
+            for r in recs:
+                buckets[keyfn(r)].append(r)
+            for key in sorted(buckets):
+                rows.append(group_stats(buckets[key], policy, perception, group, key))
+    return rows
+
+
+def format_table(rows: list[GroupStats], groups: tuple[str, ...] = ("overall", "seen")) -> str:
+    """A plain-text success table (the rows of the given groups)."""
+    lines = [f"{'policy':<28} {'perception':<10} {'group':<8} {'key':<14} {'n':>5} "
+             f"{'success':>8} {'95% CI':>15} {'len':>6} {'return':>8}"]
+    for r in rows:
+        if r.group not in groups:
+            continue
+        lines.append(
+            f"{r.policy[:28]:<28} {r.perception:<10} {r.group:<8} {r.key[:14]:<14} {r.n:>5} "
+            f"{100 * r.rate:>7.1f}% [{100 * r.ci_low:5.1f}, {100 * r.ci_high:5.1f}] "
+            f"{r.mean_length:>6.1f} {r.mean_return:>8.2f}"
+        )
+    return "\n".join(lines)
+
+
+def _write_text_atomic(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", newline="") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def _csv_text(dicts: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    if dicts:
+        writer = csv.DictWriter(buf, fieldnames=list(dicts[0]))
+        writer.writeheader()
+        writer.writerows(dicts)
+    return buf.getvalue()
+
+
+def write_report(records: list[EpisodeRecord], out: Path | str, meta: dict[str, Any] | None = None,
+                 chart: bool = True) -> dict[str, Path]:
+    """Write ``summary.json``, ``success.csv``, ``episodes.csv`` (and ``success.png``) into ``out``."""
+    out = Path(out)
+    rows = summarize(records)
+    paths = {
+        "json": write_json_atomic(out / "summary.json", {
+            "meta": meta or {}, "groups": [asdict(r) for r in rows],
+            "episodes": [asdict(r) for r in records]}),
+        "csv": _write_text_atomic(out / "success.csv", _csv_text([asdict(r) for r in rows])),
+        "episodes_csv": _write_text_atomic(out / "episodes.csv", _csv_text([asdict(r) for r in records])),
+    }
+    if chart and rows:
+        paths["chart"] = plot_success(rows, out / "success.png")
+    return paths
+
+
+def plot_success(rows: list[GroupStats], path: Path | str, group: str = "goal") -> Path:
+    """A bar chart of success per ``group`` key (one bar per policy / perception), Wilson errors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    path = Path(path)
+    chosen = [r for r in rows if r.group == group] or [r for r in rows if r.group == "overall"]
+    runs = list(dict.fromkeys((r.policy, r.perception) for r in chosen))
+    keys = list(dict.fromkeys(r.key for r in chosen))
+    lookup = {(r.policy, r.perception, r.key): r for r in chosen}
+    width = 0.8 / max(len(runs), 1)
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(keys) * max(len(runs), 1) + 2), 4.2))
+    x = np.arange(len(keys))
+    for i, run in enumerate(runs):
+        vals, lo, hi = [], [], []
+        for k in keys:
+            r = lookup.get((*run, k))
+            vals.append(r.rate if r else 0.0)
+            lo.append(r.rate - r.ci_low if r else 0.0)
+            hi.append(r.ci_high - r.rate if r else 0.0)
+        ax.bar(x + (i - (len(runs) - 1) / 2) * width, vals, width, yerr=[lo, hi], capsize=2,
+               label=f"{run[0]} / {run[1]}")
+    ax.set_xticks(x)
+    ax.set_xticklabels(keys, rotation=60, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (95% Wilson CI)")
+    ax.set_title(f"success per {group}")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path

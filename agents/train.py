@@ -1,0 +1,220 @@
+"""``openad-gym train``: Stable-Baselines3 PPO (or SAC) on an openad-gym env, resumable.
+
+One run folder holds everything::
+
+    run.json           what was run (command, config, seed, machine) and, at the end, wall time
+    tb/                TensorBoard logs (rollout/*, train/*, eval/mean_reward, eval/success_rate)
+    checkpoints/step_N policy folders every ``checkpoint_freq`` steps (and on interrupt)
+    best/              the policy with the best eval success rate
+    final/             the policy at the end of training
+    evaluations.npz    SB3's evaluation log
+
+Resuming from a checkpoint (or a run folder: its newest checkpoint) restores the weights, the
+optimiser, the normalisation statistics and the step count, and trains up to the same total.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
+from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, load_algo_config
+from openad_gym.agents.envs import check_env_id
+from openad_gym.agents.policy_io import (MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir,
+                                         save_policy, write_json_atomic)
+
+ALGO_CLASSES = {"ppo": PPO, "sac": SAC}
+
+
+@dataclass
+class TrainSettings:
+    """What one ``train`` call does; ``None`` fields take the hyperparameter file's value."""
+
+    env_id: str
+    algo: str = "ppo"
+    timesteps: int | None = None
+    n_envs: int | None = None
+    seed: int = 0
+    out: Path | None = None
+    resume: Path | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    vec_env: str | None = None
+    eval_freq: int | None = None
+    eval_episodes: int | None = None
+    checkpoint_freq: int | None = None
+    hyperparams_dir: Path = HYPERPARAMS_DIR
+    torch_threads: int = 1
+    progress_bar: bool = True
+    verbose: int = 0
+
+
+@dataclass
+class TrainResult:
+    """Where a run went and what it did."""
+
+    out: Path
+    final: Path
+    best: Path | None
+    num_timesteps: int
+    wall_s: float
+    interrupted: bool = False
+
+
+def resolve_config(s: TrainSettings) -> AlgoConfig:
+    """The hyperparameter file's section for ``s.env_id`` / ``s.algo`` with ``s``'s overrides."""
+    check_env_id(s.env_id)
+    cfg = load_algo_config(s.env_id, s.algo, s.hyperparams_dir)
+    for name in ("n_envs", "vec_env", "eval_freq", "eval_episodes", "checkpoint_freq"):
+        value = getattr(s, name)
+        if value is not None:
+            setattr(cfg, name, value)
+    if s.timesteps is not None:
+        cfg.n_timesteps = s.timesteps
+    cfg.env_kwargs = {**cfg.env_kwargs, **s.env_kwargs}
+    if cfg.n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {cfg.n_envs}")
+    if cfg.n_timesteps < 1:
+        raise ValueError(f"timesteps must be >= 1, got {cfg.n_timesteps}")
+    if cfg.vec_env not in ("dummy", "subproc"):
+        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {cfg.vec_env!r}")
+    return cfg
+
+
+def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> VecEnv:
+    """Monitor-wrapped envs in a Dummy/SubprocVecEnv, under VecNormalize when configured."""
+    vec_cls = SubprocVecEnv if (cfg.vec_env == "subproc" and n_envs > 1) else DummyVecEnv
+    venv = make_vec_env(
+        cfg.env_id, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
+        monitor_kwargs={"info_keywords": ("is_success",)},
+    )
+    if cfg.normalize:
+        norm = dict(cfg.normalize)
+        if not training:
+            norm["norm_reward"] = False
+        venv = VecNormalize(venv, training=training, gamma=cfg.algo_kwargs.get("gamma", 0.99), **norm)
+    return venv
+
+
+def _default_out(s: TrainSettings) -> Path:
+    return Path("runs") / f"{s.env_id}_{s.algo}_s{s.seed}"
+
+
+def _resume_dir(path: Path) -> Path:
+    """A checkpoint folder from ``--resume``: a policy folder, a model.zip, or a run folder."""
+    path = Path(path)
+    if path.is_dir() and (path / "checkpoints").is_dir():
+        found = checkpoint_dirs(path / "checkpoints")
+        if not found:
+            raise FileNotFoundError(f"run folder {path} has no complete checkpoint to resume from")
+        return found[-1]
+    return resolve_policy_dir(path)
+
+
+class _Terminate(Exception):
+    pass
+
+
+def train(s: TrainSettings) -> TrainResult:
+    """Train (or resume) one agent as ``s`` says; returns where the results went."""
+    torch.set_num_threads(s.torch_threads)
+    s.algo = s.algo.lower()
+    cfg = resolve_config(s)
+    resume_from = _resume_dir(s.resume) if s.resume is not None else None
+    if resume_from is not None:
+        meta = read_meta(resume_from)
+        if meta.get("env_id") not in (None, s.env_id) or meta.get("algo") not in (None, s.algo):
+            raise ValueError(
+                f"checkpoint {resume_from} is for {meta.get('env_id')} / {meta.get('algo')}, "
+                f"not {s.env_id} / {s.algo}"
+            )
+        cfg.env_kwargs = {**meta.get("env_kwargs", {}), **s.env_kwargs}
+    out = Path(s.out) if s.out is not None else (
+        resume_from.parent.parent if resume_from is not None and resume_from.parent.name == "checkpoints"
+        else _default_out(s))
+    if resume_from is None and (out / "final").exists():
+        raise FileExistsError(f"{out} already holds a finished run; pass another --out or --resume")
+    out.mkdir(parents=True, exist_ok=True)
+
+    algo_cls = ALGO_CLASSES[s.algo]
+    meta = {"env_id": s.env_id, "algo": s.algo, "env_kwargs": cfg.env_kwargs, "seed": s.seed,
+            "normalize": cfg.normalize}
+    run_info = {
+        "command": " ".join(sys.argv), "settings": {k: str(v) for k, v in vars(s).items()},
+        "config": cfg.to_dict(), "machine": machine_description(),
+        "resumed_from": str(resume_from) if resume_from else None,
+        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    run_file = out / ("run.json" if resume_from is None else f"run_resume_{int(time.time())}.json")
+    write_json_atomic(run_file, run_info)
+
+    venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
+    eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
+    if resume_from is not None:
+        if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
+            stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
+            stats.training = True
+            venv = stats
+        model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
+                              tensorboard_log=str(out / "tb"))
+        model.set_random_seed(s.seed + model.num_timesteps)
+    else:
+        model = algo_cls(cfg.policy, venv, seed=s.seed, device="cpu", verbose=s.verbose,
+                         tensorboard_log=str(out / "tb"), **cfg.sb3_kwargs())
+
+    checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta)
+    evaluator = SuccessEvalCallback(
+        eval_env, out / "best", meta, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+        n_eval_episodes=cfg.eval_episodes, log_path=out,
+    )
+    remaining = cfg.n_timesteps - int(model.num_timesteps)
+    start = time.time()
+    interrupted = False
+    previous = signal.signal(signal.SIGTERM, _raise_terminate)
+    try:
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=CallbackList([checkpoint, evaluator]),
+                        reset_num_timesteps=resume_from is None, tb_log_name="run",
+                        progress_bar=s.progress_bar)
+    except (KeyboardInterrupt, _Terminate):
+        interrupted = True
+        path = checkpoint.save_now()
+        print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {path} "
+              f"(resume with --resume {out})", file=sys.stderr)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        venv.close()
+        eval_env.close()
+    wall = time.time() - start
+    final = out / "final"
+    if not interrupted:
+        save_policy(model, model.get_vec_normalize_env(), final,
+                    {**meta, "kind": "final", "wall_s": wall, "machine": machine_description()})
+    run_info.update({"finished": time.strftime("%Y-%m-%d %H:%M:%S"), "wall_s": wall,
+                     "num_timesteps": int(model.num_timesteps), "interrupted": interrupted})
+    write_json_atomic(run_file, run_info)
+    best = out / "best" if (out / "best" / MODEL_FILE).is_file() else None
+    return TrainResult(out, final, best, int(model.num_timesteps), wall, interrupted)
+
+
+def _raise_terminate(signum: int, frame: Any) -> None:
+    raise _Terminate()
+
+
+def machine_description() -> str:
+    """A one-line description of this machine (for policy cards)."""
+    return (f"{platform.system()} {platform.machine()}, {os.cpu_count()} CPU cores, "
+            f"python {platform.python_version()}, torch {torch.__version__} "
+            f"({torch.get_num_threads()} thread(s))")

@@ -1,0 +1,59 @@
+"""Wilson intervals against hand-computed values; grouping; report files."""
+
+import csv
+import json
+
+import pytest
+
+from openad_gym.agents.report import EpisodeRecord, format_table, summarize, wilson_interval, write_report
+
+
+@pytest.mark.parametrize("k,n,lo,hi", [
+    # by hand: p=k/n, c=(p+z^2/2n)/(1+z^2/n), h=z/(1+z^2/n)*sqrt(p(1-p)/n+z^2/4n^2), z=1.96
+    (8, 10, 0.4902, 0.9433),
+    (0, 10, 0.0, 0.2775),
+    (10, 10, 0.7225, 1.0),
+    (50, 100, 0.4038, 0.5962),
+    (1, 1, 0.2065, 1.0),
+])
+def test_wilson_matches_hand_computed_values(k, n, lo, hi):
+    a, b = wilson_interval(k, n)
+    assert a == pytest.approx(lo, abs=1e-4)
+    assert b == pytest.approx(hi, abs=1e-4)
+
+
+def test_wilson_rejects_impossible_counts():
+    with pytest.raises(ValueError, match="successes=11"):
+        wilson_interval(11, 10)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def _rec(i, goal, seen, cat, success, perception="detector"):
+    return EpisodeRecord(i, i, "p", perception, goal, goal if seen else "grasp", seen, cat, success, 10 + i, float(i))
+
+
+def test_summary_groups_by_goal_category_and_seen():
+    recs = [_rec(0, "grasp", True, "Mug", True), _rec(1, "grasp", True, "Mug", False),
+            _rec(2, "grab", False, "Knife", False), _rec(3, "grab", False, "Mug", False),
+            _rec(4, "grasp", True, "Mug", True, perception="oracle")]
+    rows = {(r.perception, r.group, r.key): r for r in summarize(recs)}
+    assert rows[("detector", "overall", "all")].n == 4
+    assert rows[("detector", "overall", "all")].successes == 1
+    assert rows[("detector", "goal", "grasp")].rate == 0.5
+    assert rows[("detector", "seen", "unseen")].rate == 0.0
+    assert rows[("detector", "category", "Mug")].n == 3
+    assert rows[("detector", "category", "Mug")].mean_length == pytest.approx((10 + 11 + 13) / 3)
+    assert rows[("oracle", "overall", "all")].rate == 1.0
+    assert "oracle" in format_table(list(rows.values()))
+
+
+def test_write_report_writes_json_csv_and_chart(tmp_path):
+    recs = [_rec(i, g, g == "grasp", "Mug", i % 2 == 0) for i, g in enumerate(["grasp", "grab"] * 3)]
+    paths = write_report(recs, tmp_path / "rep", {"x": 1})
+    data = json.loads(paths["json"].read_text())
+    assert data["meta"] == {"x": 1} and len(data["episodes"]) == 6
+    rows = list(csv.DictReader(paths["csv"].open()))
+    grasp = next(r for r in rows if r["group"] == "goal" and r["key"] == "grasp")
+    assert int(grasp["n"]) == 3 and int(grasp["successes"]) == 3
+    assert paths["chart"].read_bytes()[:4] == b"\x89PNG"
+    assert not list((tmp_path / "rep").glob(".*tmp"))  # no temp files left behind

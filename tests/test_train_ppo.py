@@ -1,0 +1,88 @@
+"""PPO training on the toy env: a run folder with checkpoints, best and final; resume; errors."""
+
+import json
+
+import pytest
+import torch
+
+from openad_gym.agents.callbacks import checkpoint_dirs
+from openad_gym.agents.policy_io import read_meta
+from openad_gym.agents.train import TrainSettings, train
+from test_agents_toyenv import TOY_ID, register_toy, write_toy_hyperparams
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture
+def hp(tmp_path):
+    register_toy()
+    d = tmp_path / "hp"
+    d.mkdir()
+    write_toy_hyperparams(d)
+    return d
+
+
+def _settings(hp, out, **kw):
+    return TrainSettings(env_id=TOY_ID, algo="ppo", seed=3, out=out, hyperparams_dir=hp,
+                         progress_bar=False, **kw)
+
+
+def test_train_writes_checkpoints_best_final_and_tensorboard(hp, tmp_path):
+    out = tmp_path / "run"
+    res = train(_settings(hp, out))
+    assert res.num_timesteps == 512 and not res.interrupted
+    for folder in (out / "final", out / "best"):
+        assert (folder / "model.zip").is_file() and (folder / "vecnormalize.pkl").is_file()
+    meta = read_meta(out / "final")
+    assert meta["env_id"] == TOY_ID and meta["num_timesteps"] == 512 and meta["seed"] == 3
+    assert "eval_success_rate" in read_meta(out / "best")
+    assert [p.name for p in checkpoint_dirs(out / "checkpoints")][-1] == "step_512"
+    assert list((out / "tb").rglob("events.out.tfevents*"))
+    run = json.loads((out / "run.json").read_text())
+    assert run["num_timesteps"] == 512 and run["wall_s"] > 0
+    with pytest.raises(FileExistsError, match="finished run"):
+        train(_settings(hp, out))
+
+
+def test_resume_continues_the_step_count(hp, tmp_path):
+    out = tmp_path / "run"
+    train(_settings(hp, out, timesteps=256))
+    ckpt = checkpoint_dirs(out / "checkpoints")[-1]
+    assert ckpt.name == "step_256"
+    res = train(_settings(hp, tmp_path / "run2", timesteps=768, resume=ckpt))
+    assert res.num_timesteps == 768
+    assert read_meta(tmp_path / "run2" / "final")["num_timesteps"] == 768
+    # resuming a run folder picks its newest checkpoint
+    res = train(_settings(hp, tmp_path / "run3", timesteps=1024, resume=tmp_path / "run2"))
+    assert res.num_timesteps == 1024
+
+
+def test_bad_env_algo_and_resume_path(hp, tmp_path):
+    with pytest.raises(ValueError, match="unknown env id 'Nope-v0'"):
+        train(TrainSettings(env_id="Nope-v0", hyperparams_dir=hp, out=tmp_path / "x"))
+    with pytest.raises(ValueError, match="unknown algo 'a2c'"):
+        train(TrainSettings(env_id=TOY_ID, algo="a2c", hyperparams_dir=hp, out=tmp_path / "x"))
+    with pytest.raises(FileNotFoundError, match="missing_ckpt"):
+        train(_settings(hp, tmp_path / "x", resume=tmp_path / "missing_ckpt"))
+
+
+def test_cli_reports_bad_env_kwargs_and_env(capsys):
+    from openad_gym.cli import main
+
+    assert main(["train", "--env", "Nope-v0"]) == 2
+    assert "unknown env id 'Nope-v0'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--env", TOY_ID, "--env-kwargs", "{bad"])
+    assert "not valid JSON" in capsys.readouterr().err
+
+
+def test_interrupted_run_saves_a_checkpoint_and_resumes_to_the_total(hp, tmp_path):
+    out = tmp_path / "run"
+    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 150}))
+    assert res.interrupted and not (out / "final").exists()
+    ckpt = checkpoint_dirs(out / "checkpoints")[-1]
+    steps = read_meta(ckpt)["num_timesteps"]
+    assert 256 <= steps < 512  # one rollout of 2 x 128 done, the second cut off
+    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
+    assert not res.interrupted and res.num_timesteps >= 512
+    assert read_meta(out / "final")["num_timesteps"] == res.num_timesteps
