@@ -1,0 +1,310 @@
+"""Readers and writers of the two public affordance data formats (pickled lists of dicts).
+
+**3D AffordanceNet** (Deng et al. 2021): files ``full_shape_{split}_data.pkl`` and
+``partial_{split}_data.pkl``; each record has ``shape_id``, ``semantic class``, ``affordance``
+(the 18 affordance names) and ``full_shape: {coordinate: (N, 3), label: {affordance: (N,) soft}}``
+or ``partial: {view_id: {coordinate, label: {...}}}``.
+
+**OpenAD** (Nguyen et al. 2023): files ``full_shape_{split}_data.pkl`` and
+``partial_view_{split}_data.pkl``; the same record keys, but ``affordance`` is the 19 class names
+(``none`` last) and ``label`` is one (N,) class index a point.
+
+Readers also take the real released files. Each returns a list of :class:`CloudSample`; a missing
+key or a malformed value raises ``ValueError`` naming the key and the file. Pickle files can run
+code when loaded: read only files you trust (as with the original releases).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from openad_gym.objects.base import hard_from_soft
+from openad_gym.perception.sampling import normalize_cloud
+from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS
+
+PICKLE_PROTOCOL = 4
+SPLITS = ("train", "val", "test")
+FORMATS = ("affordancenet", "openad")
+
+
+def data_file(fmt: str, split: str, partial: bool) -> str:
+    """File name of a split in a format, e.g. ``partial_view_val_data.pkl`` for OpenAD."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown data format {fmt!r}; use one of {FORMATS}")
+    if not partial:
+        return f"full_shape_{split}_data.pkl"
+    return f"partial_{split}_data.pkl" if fmt == "affordancenet" else f"partial_view_{split}_data.pkl"
+
+
+@dataclass
+class CloudSample:
+    """One cloud read from a file: coords (N, 3) float32, labels (N,) int64 into ``label_names``,
+    soft (N, 18) float32 in ``AFFORDANCES`` order when the file has soft labels, else None."""
+
+    shape_id: str
+    category: str
+    view_id: str | None
+    coords: np.ndarray
+    labels: np.ndarray
+    soft: np.ndarray | None
+    label_names: tuple[str, ...]
+
+
+@dataclass
+class ShapeClouds:
+    """What the writers take for one shape: its clouds as (points, soft, hard) arrays."""
+
+    shape_id: str
+    category: str
+    full: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+# Writing ----------------------------------------------------------------------------------------
+def atomic_pickle(obj: Any, path: Path) -> None:
+    """Pickle ``obj`` to ``path`` through a temporary file in the same folder (fixed protocol)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(obj, f, protocol=PICKLE_PROTOCOL)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _soft_dict(soft: np.ndarray) -> dict[str, np.ndarray]:
+    return {name: np.ascontiguousarray(soft[:, j], dtype=np.float32) for j, name in enumerate(AFFORDANCES)}
+
+
+def affordancenet_records(shapes: Iterable[ShapeClouds], partial: bool) -> list[dict]:
+    """3D AffordanceNet records (soft label dicts) for ``shapes``."""
+    out = []
+    for s in shapes:
+        rec: dict[str, Any] = {"shape_id": s.shape_id, "semantic class": s.category, "affordance": list(AFFORDANCES)}
+        if partial:
+            rec["partial"] = {
+                vid: {"coordinate": np.asarray(p, np.float32), "label": _soft_dict(soft)}
+                for vid, (p, soft, _) in s.views.items()
+            }
+        else:
+            p, soft, _ = s.full
+            rec["full_shape"] = {"coordinate": np.asarray(p, np.float32), "label": _soft_dict(soft)}
+        out.append(rec)
+    return out
+
+
+def openad_records(shapes: Iterable[ShapeClouds], partial: bool) -> list[dict]:
+    """OpenAD records (hard class index arrays) for ``shapes``."""
+    out = []
+    for s in shapes:
+        rec: dict[str, Any] = {"shape_id": s.shape_id, "semantic class": s.category, "affordance": list(TRAIN_LABELS)}
+        if partial:
+            rec["partial"] = {
+                vid: {"coordinate": np.asarray(p, np.float32), "label": np.asarray(hard, np.int64)}
+                for vid, (p, _, hard) in s.views.items()
+            }
+        else:
+            p, _, hard = s.full
+            rec["full_shape"] = {"coordinate": np.asarray(p, np.float32), "label": np.asarray(hard, np.int64)}
+        out.append(rec)
+    return out
+
+
+def write_split(shapes: list[ShapeClouds], root: Path, split: str, full: bool = True, partial: bool = True) -> list[Path]:
+    """Write one split in both formats under ``root/affordancenet`` and ``root/openad``."""
+    written = []
+    for fmt, make in (("affordancenet", affordancenet_records), ("openad", openad_records)):
+        folder = Path(root) / fmt
+        folder.mkdir(parents=True, exist_ok=True)
+        for is_partial, wanted in ((False, full), (True, partial)):
+            if wanted:
+                path = folder / data_file(fmt, split, is_partial)
+                atomic_pickle(make(shapes, is_partial), path)
+                written.append(path)
+    return written
+
+
+# Reading ----------------------------------------------------------------------------------------
+def _load_list(path: Path) -> list:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such data file: {path}")
+    try:
+        with open(path, "rb") as f:
+            data = pickle.load(f)
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError) as err:
+        raise ValueError(f"{path}: not a readable pickle ({type(err).__name__}: {err})") from None
+    if not isinstance(data, list):
+        raise ValueError(f"{path}: expected a list of shape records, got {type(data).__name__}")
+    return data
+
+
+def _need(mapping: Any, key: str, path: Path, where: str) -> Any:
+    if not isinstance(mapping, dict):
+        raise ValueError(f"{path}: {where} is a {type(mapping).__name__}, expected a dict")
+    if key not in mapping:
+        raise ValueError(f"{path}: {where} has no key {key!r}")
+    return mapping[key]
+
+
+def _coords(info: dict, path: Path, where: str) -> np.ndarray:
+    c = np.asarray(_need(info, "coordinate", path, where), dtype=np.float32)
+    if c.ndim != 2 or c.shape[1] < 3 or c.shape[0] == 0:
+        raise ValueError(f"{path}: {where}['coordinate'] must be (N, 3), got shape {c.shape}")
+    return np.ascontiguousarray(c[:, :3])
+
+
+def _clouds_of(rec: dict, partial: bool, path: Path, i: int) -> list[tuple[str | None, dict, str]]:
+    where = f"record {i}"
+    if partial:
+        views = _need(rec, "partial", path, where)
+        if not isinstance(views, dict):
+            raise ValueError(f"{path}: {where}['partial'] must be a dict view_id -> cloud")
+        return [(str(v), info, f"{where}['partial'][{v!r}]") for v, info in views.items()]
+    return [(None, _need(rec, "full_shape", path, where), f"{where}['full_shape']")]
+
+
+def _finish(coords: np.ndarray, normalize: bool) -> np.ndarray:
+    if not normalize:
+        return coords
+    return normalize_cloud(coords)[0].astype(np.float32)
+
+
+def read_affordancenet(path: str | Path, partial: bool = False, normalize: bool = True) -> list[CloudSample]:
+    """Read a 3D AffordanceNet file; labels are the hard labels of the soft scores (``none`` < 0.5)."""
+    return _parse_affordancenet(_load_list(Path(path)), Path(path), partial, normalize)
+
+
+def read_openad(path: str | Path, partial: bool = False, normalize: bool = True) -> list[CloudSample]:
+    """Read an OpenAD file; labels are remapped to ``TRAIN_LABELS`` order when the file's list
+    holds the same names in another order (other names are kept as the file gives them)."""
+    return _parse_openad(_load_list(Path(path)), Path(path), partial, normalize)
+
+
+def detect_format(records: list, path: Path, partial: bool) -> str:
+    """``"affordancenet"`` when the first cloud's ``label`` is a dict of soft scores, else ``"openad"``."""
+    if not records:
+        return "openad"
+    _, info, where = _clouds_of(records[0], partial, path, 0)[0]
+    return "affordancenet" if isinstance(_need(info, "label", path, where), dict) else "openad"
+
+
+def read_clouds(path: str | Path, partial: bool = False, normalize: bool = True) -> list[CloudSample]:
+    """Read a file of either format (told apart by the type of its labels)."""
+    path = Path(path)
+    records = _load_list(path)
+    if detect_format(records, path, partial) == "affordancenet":
+        return _parse_affordancenet(records, path, partial, normalize)
+    return _parse_openad(records, path, partial, normalize)
+
+
+def _parse_affordancenet(records: list, path: Path, partial: bool, normalize: bool) -> list[CloudSample]:
+    out = []
+    for i, rec in enumerate(records):
+        shape_id = str(_need(rec, "shape_id", path, f"record {i}"))
+        category = str(_need(rec, "semantic class", path, f"record {i}"))
+        names = list(_need(rec, "affordance", path, f"record {i}"))
+        unknown = [a for a in names if a not in AFFORDANCES]
+        if unknown:
+            raise ValueError(f"{path}: record {i} has unknown affordances {unknown}; known: {AFFORDANCES}")
+        for view_id, info, where in _clouds_of(rec, partial, path, i):
+            coords = _coords(info, path, where)
+            labels = _need(info, "label", path, where)
+            if not isinstance(labels, dict):
+                raise ValueError(f"{path}: {where}['label'] must be a dict affordance -> (N,) scores")
+            soft = np.zeros((len(coords), len(AFFORDANCES)), dtype=np.float32)
+            for name in names:
+                col = np.asarray(_need(labels, name, path, f"{where}['label']"), dtype=np.float32).reshape(-1)
+                if col.shape[0] != len(coords):
+                    raise ValueError(f"{path}: {where}['label'][{name!r}] has {col.shape[0]} values for {len(coords)} points")
+                soft[:, AFFORDANCES.index(name)] = col
+            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize),
+                                   hard_from_soft(soft), soft, TRAIN_LABELS))
+    return out
+
+
+def _parse_openad(records: list, path: Path, partial: bool, normalize: bool) -> list[CloudSample]:
+    out = []
+    for i, rec in enumerate(records):
+        shape_id = str(_need(rec, "shape_id", path, f"record {i}"))
+        category = str(_need(rec, "semantic class", path, f"record {i}"))
+        names = tuple(str(a) for a in _need(rec, "affordance", path, f"record {i}"))
+        remap = None
+        label_names = names
+        if set(names) == set(TRAIN_LABELS) and names != TRAIN_LABELS:
+            remap = np.array([TRAIN_LABELS.index(a) for a in names], dtype=np.int64)
+            label_names = TRAIN_LABELS
+        for view_id, info, where in _clouds_of(rec, partial, path, i):
+            coords = _coords(info, path, where)
+            labels = np.asarray(_need(info, "label", path, where)).reshape(-1)
+            if labels.shape[0] != len(coords):
+                raise ValueError(f"{path}: {where}['label'] has {labels.shape[0]} values for {len(coords)} points")
+            labels = labels.astype(np.int64)
+            if labels.size and (labels.min() < 0 or labels.max() >= len(names)):
+                raise ValueError(f"{path}: {where}['label'] values must be in [0, {len(names)}), got "
+                                 f"[{labels.min()}, {labels.max()}]")
+            if remap is not None:
+                labels = remap[labels]
+            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize), labels, None, label_names))
+    return out
+
+
+class OpenADDataset:
+    """Torch-free reader of one split: item ``i`` is a dict with ``coords`` (N, 3) float32 (centred
+    and scaled to the unit sphere unless ``normalize=False``), ``labels`` (N,) int64, ``soft``
+    (N, 18) float32 or None, ``category``, ``shape_id`` and ``view_id``.
+
+    ``root`` is either a folder built by ``openad-gym data build`` (reads ``root/openad`` and takes
+    the soft labels from ``root/affordancenet``), a folder of OpenAD files (the release), or a
+    folder of 3D AffordanceNet files (hard labels derived from the soft ones).
+    """
+
+    def __init__(self, root: str | Path, split: str, partial: bool = False, normalize: bool = True) -> None:
+        self.root = Path(root)
+        self.split = split
+        self.partial = partial
+        if not self.root.is_dir():
+            raise FileNotFoundError(f"no such data folder: {self.root}")
+        openad = self.root / "openad" / data_file("openad", split, partial)
+        anet = self.root / "affordancenet" / data_file("affordancenet", split, partial)
+        loose = [self.root / data_file(f, split, partial) for f in FORMATS]
+        if openad.is_file():  # a built data set: hard labels, plus the soft ones beside them
+            self.samples = read_openad(openad, partial, normalize)
+            if anet.is_file():
+                self._attach_soft(read_affordancenet(anet, partial, normalize=False))
+        elif anet.is_file():
+            self.samples = read_affordancenet(anet, partial, normalize)
+        elif any(p.is_file() for p in loose):  # a release's folder of either format
+            self.samples = read_clouds(next(p for p in loose if p.is_file()), partial, normalize)
+        else:
+            raise FileNotFoundError(
+                f"{self.root}: no {data_file('openad', split, partial)} or {data_file('affordancenet', split, partial)} "
+                f"(looked in {self.root}, {self.root / 'openad'}, {self.root / 'affordancenet'})"
+            )
+        self.label_names = self.samples[0].label_names if self.samples else TRAIN_LABELS
+        self.categories = tuple(sorted({s.category for s in self.samples}))
+
+    def _attach_soft(self, soft_samples: list[CloudSample]) -> None:
+        by_key = {(s.shape_id, s.view_id): s.soft for s in soft_samples}
+        for s in self.samples:
+            soft = by_key.get((s.shape_id, s.view_id))
+            if soft is not None and len(soft) == len(s.coords):
+                s.soft = soft
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, index: int) -> dict:
+        s = self.samples[index]
+        return {"coords": s.coords, "labels": s.labels, "soft": s.soft, "category": s.category,
+                "shape_id": s.shape_id, "view_id": s.view_id}
