@@ -1,0 +1,135 @@
+"""Text encoders: the real minilm weights, and the real clip / bert loading code on tiny models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from openad_gym.affordance import text
+from openad_gym.affordance.text import check_phrases, load_text_encoder, resolve_folder
+
+torch.set_num_threads(1)
+
+WORDS = ["grasp", "grab", "take", "a", "seat", "support", "bear", "pour"]
+
+
+def _tiny_tokenizer(folder: Path) -> int:
+    """Write a whitespace word-level tokenizer (bos / eos around each phrase); returns its size."""
+    from tokenizers import Tokenizer, models, pre_tokenizers, processors
+    from transformers import PreTrainedTokenizerFast
+
+    vocab = {w: i for i, w in enumerate(["[PAD]", "[UNK]", "[BOS]", "[EOS]"] + WORDS)}
+    tok = Tokenizer(models.WordLevel(vocab, unk_token="[UNK]"))
+    tok.pre_tokenizer = pre_tokenizers.Whitespace()
+    tok.post_processor = processors.TemplateProcessing(
+        single="[BOS] $A [EOS]", special_tokens=[("[BOS]", 2), ("[EOS]", 3)])
+    fast = PreTrainedTokenizerFast(tokenizer_object=tok, pad_token="[PAD]", unk_token="[UNK]",
+                                   bos_token="[BOS]", eos_token="[EOS]")
+    fast.save_pretrained(str(folder))
+    return len(vocab)
+
+
+@pytest.fixture(scope="module")
+def tiny_clip(tmp_path_factory) -> Path:
+    from transformers import CLIPTextConfig, CLIPTextModelWithProjection
+
+    folder = tmp_path_factory.mktemp("clip")
+    n = _tiny_tokenizer(folder)
+    torch.manual_seed(0)
+    cfg = CLIPTextConfig(vocab_size=n, hidden_size=32, intermediate_size=37, num_hidden_layers=1,
+                         num_attention_heads=2, max_position_embeddings=64, projection_dim=24,
+                         bos_token_id=2, eos_token_id=3, pad_token_id=0)
+    CLIPTextModelWithProjection(cfg).save_pretrained(str(folder))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def tiny_bert(tmp_path_factory) -> Path:
+    from transformers import BertConfig, BertModel
+
+    folder = tmp_path_factory.mktemp("bert")
+    n = _tiny_tokenizer(folder)
+    torch.manual_seed(0)
+    cfg = BertConfig(vocab_size=n, hidden_size=32, num_hidden_layers=1, num_attention_heads=2,
+                     intermediate_size=37, max_position_embeddings=64)
+    BertModel(cfg).save_pretrained(str(folder))
+    return folder
+
+
+def test_minilm_default_is_offline_and_semantic():
+    enc = load_text_encoder("minilm")
+    assert enc.dim == 384
+    emb = torch.nn.functional.normalize(enc.encode(["grasp", "grab", "cut"]), dim=1)
+    assert emb.shape == (3, 384)
+    # grab is closer to grasp than cut is
+    assert emb[0] @ emb[1] > emb[0] @ emb[2]
+
+
+@pytest.mark.parametrize("name,dim", [("clip", 24), ("bert", 32)])
+def test_tiny_models_load_and_encode(name, dim, tiny_clip, tiny_bert):
+    folder = tiny_clip if name == "clip" else tiny_bert
+    enc = load_text_encoder(name, folder)
+    assert enc.dim == dim and enc.name == name
+    out = enc.encode(["grasp", "take a seat", "grasp"])
+    assert out.shape == (3, dim) and out.dtype == torch.float32
+    assert torch.allclose(out[0], out[2])
+    assert not torch.allclose(out[0], out[1])
+    # the frozen model gets no gradients
+    assert all(not p.requires_grad for p in enc.model.parameters())
+
+
+def test_cache_returns_same_embedding_without_recomputing(tiny_bert, monkeypatch):
+    enc = load_text_encoder("bert", tiny_bert)
+    first = enc.encode(["pour", "bear"])
+    calls = []
+    real = enc._embed
+    monkeypatch.setattr(enc, "_embed", lambda t: calls.append(list(t)) or real(t))
+    again = enc.encode(["bear", "pour", "seat"])
+    assert calls == [["seat"]]
+    assert torch.allclose(again[0], first[1]) and torch.allclose(again[1], first[0])
+
+
+def test_clip_pooling_is_the_eos_projection(tiny_clip):
+    enc = load_text_encoder("clip", tiny_clip)
+    batch = enc.tokenizer(["take a seat"], return_tensors="pt")
+    ref = enc.model(**batch).text_embeds
+    assert torch.allclose(enc.encode(["take a seat"]), ref, atol=1e-5)
+
+
+def test_bert_mean_pooling_option(tiny_bert):
+    cls = load_text_encoder("bert", tiny_bert)
+    mean = load_text_encoder("bert", tiny_bert, pooling="mean")
+    assert not torch.allclose(cls.encode(["grasp"]), mean.encode(["grasp"]))
+
+
+@pytest.mark.parametrize("bad,msg", [([], "empty label list"), (["grasp", " "], "empty string"),
+                                     ("grasp", "single string"), ([3], "not a string")])
+def test_bad_phrases(bad, msg):
+    with pytest.raises(ValueError, match=msg):
+        check_phrases(bad)
+
+
+def test_missing_weights_name_the_cache_entry(tmp_path, monkeypatch):
+    monkeypatch.delenv("OPENAD_GYM_CLIP_PATH", raising=False)
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "empty_cache"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+
+    def no_cache(*a, **k):
+        raise OSError("not cached")
+
+    import huggingface_hub
+
+    monkeypatch.setattr(huggingface_hub, "snapshot_download", no_cache)
+    with pytest.raises(FileNotFoundError, match="openai/clip-vit-base-patch32"):
+        resolve_folder("clip")
+    with pytest.raises(FileNotFoundError, match="no config.json"):
+        resolve_folder("bert", tmp_path)
+    with pytest.raises(ValueError, match="unknown text encoder"):
+        resolve_folder("gpt")
+
+
+def test_env_var_folder_is_used(tiny_bert, monkeypatch):
+    monkeypatch.setenv(text.ENV_VARS["bert"], str(tiny_bert))
+    assert resolve_folder("bert") == tiny_bert
