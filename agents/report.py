@@ -104,13 +104,14 @@ def summarize(records: Iterable[EpisodeRecord]) -> list[GroupStats]:
 
 def format_table(rows: list[GroupStats], groups: tuple[str, ...] = ("overall", "seen")) -> str:
     """A plain-text success table (the rows of the given groups)."""
-    lines = [f"{'policy':<28} {'perception':<10} {'group':<8} {'key':<14} {'n':>5} "
+    w = max([len("policy")] + [len(r.policy) for r in rows])
+    lines = [f"{'policy':<{w}} {'perception':<10} {'group':<8} {'key':<14} {'n':>5} "
              f"{'success':>8} {'95% CI':>15} {'len':>6} {'return':>8}"]
     for r in rows:
         if r.group not in groups:
             continue
         lines.append(
-            f"{r.policy[:28]:<28} {r.perception:<10} {r.group:<8} {r.key[:14]:<14} {r.n:>5} "
+            f"{r.policy:<{w}} {r.perception:<10} {r.group:<8} {r.key[:14]:<14} {r.n:>5} "
             f"{100 * r.rate:>7.1f}% [{100 * r.ci_low:5.1f}, {100 * r.ci_high:5.1f}] "
             f"{r.mean_length:>6.1f} {r.mean_return:>8.2f}"
         )

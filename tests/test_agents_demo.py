@@ -1,0 +1,36 @@
+"""The demo (main job) and the evaluate CLI on the toy env."""
+
+import json
+
+from openad_gym.agents.demo import DemoSettings, demo
+from openad_gym.cli import main
+from test_agents_toyenv import TOY_ID, register_toy
+
+register_toy()
+
+
+def test_demo_falls_back_to_scripted_and_says_so(tmp_path, capsys):
+    assert demo(DemoSettings(episodes=6, out=tmp_path, env_ids=(TOY_ID,), progress_bar=False)) == 0
+    captured = capsys.readouterr()
+    assert "no shipped policy for ToyTouch-v0" in captured.err and "SCRIPTED" in captured.err
+    assert "scripted baseline" in captured.out
+    for name in ("summary.json", "success.csv", "success.png", "demo_strip.png"):
+        assert (tmp_path / name).is_file(), name
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert len(data["episodes"]) == 6
+
+
+def test_evaluate_cli_writes_a_report(tmp_path, capsys):
+    rc = main(["evaluate", "--env", TOY_ID, "--policy", "scripted", "--goals", "synonyms", "--episodes", "4",
+               "--perception", "detector,oracle", "--out", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "oracle" in out and "unseen" in out
+    assert (tmp_path / "summary.json").is_file()
+
+
+def test_evaluate_cli_errors_are_clear(tmp_path, capsys):
+    assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--video", "1", "--no-progress"]) == 2
+    assert "--video needs --out" in capsys.readouterr().err
+    assert main(["evaluate", "--env", TOY_ID, "--policy", "default", "--no-progress"]) == 2
+    assert "no shipped policy for ToyTouch-v0" in capsys.readouterr().err

@@ -1,0 +1,38 @@
+"""The scripted baseline's geometry: frames, target choice, phase sequence."""
+
+import numpy as np
+
+from openad_gym.agents.scripted import ScriptedPolicy, gripper_to_world, pick_target
+from test_agents_toyenv import ToyTouchEnv
+
+
+def test_tool_frame_points_down_and_turns_with_yaw():
+    r0 = gripper_to_world(np.array([1.0, 0.0]))
+    np.testing.assert_allclose(r0 @ [0, 0, 1], [0, 0, -1])   # tool z = world -z
+    np.testing.assert_allclose(r0 @ [1, 0, 0], [-1, 0, 0])   # tool x = world -x at yaw 0
+    r90 = gripper_to_world(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(r90 @ [0, 1, 0], [-1, 0, 0], atol=1e-12)  # fingers turn with yaw
+    assert np.allclose(r90.T @ r90, np.eye(3))
+
+
+def test_target_is_a_good_region_point_nearest_the_centroid():
+    obs = {"region_centroid": np.zeros(3),
+           "region_points": np.array([[0.1, 0, 0], [0.02, 0, 0], [0.01, 0, 0]]),
+           "region_scores": np.array([0.9, 0.8, 0.1])}
+    np.testing.assert_allclose(pick_target(obs), [0.02, 0, 0])  # 0.01 scores too low
+
+
+def test_grasp_phases_run_in_order():
+    env = ToyTouchEnv(perception="oracle")
+    pol = ScriptedPolicy("OpenADGrasp-v0")
+    obs, info = env.reset(seed=0)
+    pol.reset(env, obs, info)
+    phases = []
+    for _ in range(80):
+        action = pol.act(obs)
+        phases.append(pol.phase)
+        obs, *_ = env.step(action)
+        assert action.shape == (4,) and np.all(np.abs(action) <= 1)
+    order = list(dict.fromkeys(phases))
+    assert order == ["pregrasp", "descend", "close", "lift"]
+    assert obs["gripper"][0] == 0.0  # closed by the end (toy gripper integrates action[3])

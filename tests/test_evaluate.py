@@ -1,0 +1,99 @@
+"""Evaluation on the toy env: paired perception runs, report files, recordings, clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from openad_gym.agents.evaluate import EvalSettings, evaluate, plan_episodes
+from openad_gym.agents.train import TrainSettings, train
+from openad_gym.envs.goals import synonym_goals, training_goals
+from openad_gym.vocabulary import CATEGORY_AFFORDANCES
+from test_agents_toyenv import TOY_CATEGORIES, TOY_ID, register_toy, write_toy_hyperparams
+
+torch.set_num_threads(1)
+register_toy()
+
+
+def test_plan_cycles_goals_and_picks_categories_that_carry_them():
+    plans = plan_episodes(training_goals(), TOY_CATEGORIES, 30, seed=1)
+    usable = {g.phrase for g in training_goals()
+              if any(g.affordance in CATEGORY_AFFORDANCES[c] for c in TOY_CATEGORIES)}
+    assert {p.goal.phrase for p in plans} == usable
+    assert all(p.goal.affordance in CATEGORY_AFFORDANCES[p.category] for p in plans)
+    assert [p.seed for p in plans] == list(range(1, 31))
+    assert plans == plan_episodes(training_goals(), TOY_CATEGORIES, 30, seed=1)
+
+
+def test_scripted_detector_vs_oracle_side_by_side(tmp_path):
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy="scripted", goals="all", episodes=20, seed=0,
+                                perceptions=("detector", "oracle"), out=tmp_path, progress_bar=False))
+    det = [r for r in res.records if r.perception == "detector"]
+    ora = [r for r in res.records if r.perception == "oracle"]
+    assert [(r.goal, r.category, r.seed) for r in det] == [(r.goal, r.category, r.seed) for r in ora]
+    assert all(r.success for r in ora)
+    # the toy "detector" misplaces unseen phrases by 3 cm (> 1.5 cm tolerance): those fail
+    assert all(r.success == r.seen for r in det)
+    data = json.loads((tmp_path / "summary.json").read_text())
+    groups = {(g["perception"], g["group"], g["key"]): g for g in data["groups"]}
+    assert groups[("oracle", "overall", "all")]["rate"] == 1.0
+    assert groups[("detector", "seen", "unseen")]["rate"] == 0.0
+    assert (tmp_path / "success.csv").is_file() and (tmp_path / "success.png").is_file()
+    assert "detector" in res.table and "oracle" in res.table
+
+
+def test_random_policy_and_video_recording(tmp_path):
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy="random", goals="train", episodes=3, seed=0,
+                                out=tmp_path, video=1, progress_bar=False))
+    assert len(res.records) == 3 and all(r.length == 40 or r.success for r in res.records)
+    assert len(list((tmp_path / "videos").glob("*.gif"))) == 1
+    assert len(list((tmp_path / "videos").glob("*_strip.png"))) == 1
+
+
+def test_policy_for_another_observation_space_is_refused(tmp_path):
+    hp = tmp_path / "hp"
+    hp.mkdir()
+    write_toy_hyperparams(hp)
+    run = train(TrainSettings(env_id=TOY_ID, timesteps=256, out=tmp_path / "run", hyperparams_dir=hp,
+                              env_kwargs={"extra_obs": 2}, progress_bar=False))
+    with pytest.raises(ValueError, match="another observation space.*'extra'"):
+        evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=1, progress_bar=False))
+    # with the same env kwargs it runs, and the trained policy acts through VecNormalize
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=2, progress_bar=False,
+                                env_kwargs={"extra_obs": 2}))
+    assert len(res.records) == 2 and res.records[0].policy.startswith("ppo:")
+
+
+def test_bad_goal_files_and_arguments(tmp_path):
+    empty = tmp_path / "empty.txt"
+    empty.write_text("")
+    bad = tmp_path / "bad.txt"
+    bad.write_text("grab the handle\n")
+    unknown = tmp_path / "unknown.json"
+    unknown.write_text('{"hold it": "squeeze"}')
+    s = dict(env_id=TOY_ID, policy="random", episodes=1, progress_bar=False)
+    with pytest.raises(ValueError, match="empty"):
+        evaluate(EvalSettings(goals=str(empty), **s))
+    with pytest.raises(ValueError, match="line 1"):
+        evaluate(EvalSettings(goals=str(bad), **s))
+    with pytest.raises(ValueError, match="squeeze"):
+        evaluate(EvalSettings(goals=str(unknown), **s))
+    with pytest.raises(FileNotFoundError, match="nofile.txt"):
+        evaluate(EvalSettings(goals=str(tmp_path / "nofile.txt"), **s))
+    with pytest.raises(ValueError, match="unknown perception 'lidar'"):
+        evaluate(EvalSettings(perceptions=("lidar",), **s))
+    with pytest.raises(ValueError, match="unknown env id"):
+        evaluate(EvalSettings(**{**s, "env_id": "Nope-v0"}))
+    with pytest.raises(FileNotFoundError, match="policy not found"):
+        evaluate(EvalSettings(**{**s, "policy": str(tmp_path / "nope")}))
+
+
+def test_goal_file_with_custom_phrases(tmp_path):
+    goals = tmp_path / "g.txt"
+    goals.write_text("# my goals\npick up the mug by the handle: grasp\nfill it: contain\n")
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy="scripted", goals=str(goals), episodes=4,
+                                perceptions=("oracle",), progress_bar=False))
+    assert {r.goal for r in res.records} == {"pick up the mug by the handle", "fill it"}
+    assert not any(r.seen for r in res.records)
+    assert np.mean([r.success for r in res.records]) == 1.0
