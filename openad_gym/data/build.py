@@ -1,0 +1,310 @@
+"""Build the procedural affordance data set: splits by instance, both formats, meta and class weights.
+
+Layout of a built folder::
+
+    DIR/meta.json                 categories, label lists, counts, generator version, seed, config
+    DIR/class_weights.json        w_j = (max_k c_k / c_j) ** (1/3) from train point counts
+    DIR/affordancenet/full_shape_{split}_data.pkl, partial_{split}_data.pkl        (soft labels)
+    DIR/openad/full_shape_{split}_data.pkl, partial_view_{split}_data.pkl          (hard labels)
+
+Every shape gets its own seed from ``(seed, category, index)``, so the result does not depend on
+how many workers run or in which order they finish: the same seed gives the same bytes. Shapes
+are streamed to the files in a fixed order, so memory stays flat however large the build.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import multiprocessing
+import os
+import pickle
+import shutil
+import tempfile
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from openad_gym.data.clouds import ViewConfig, full_shape_cloud, partial_view_clouds
+from openad_gym.data.formats import (
+    FORMATS,
+    PICKLE_PROTOCOL,
+    SPLITS,
+    ShapeClouds,
+    affordancenet_records,
+    data_file,
+    openad_records,
+)
+from openad_gym.vocabulary import AFFORDANCES, CATEGORIES, NUM_CLASSES, SYNONYM_LABELS, TRAIN_LABELS, check_category
+
+GENERATOR_VERSION = "1"
+SPLIT_FRACTIONS = {"train": 0.7, "val": 0.1, "test": 0.2}
+DEFAULT_FACTORY = "openad_gym.objects.registry:make_object"
+"""``module:function`` called as ``function(category, rng)`` to make each object instance."""
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """What ``openad-gym data build`` makes. ``views=0`` writes full shapes only."""
+
+    out: Path
+    shapes_per_category: int
+    views: int = 4
+    seed: int = 0
+    categories: tuple[str, ...] = CATEGORIES
+    overwrite: bool = False
+    workers: int = 2
+    points: int = 2048
+    view: ViewConfig = field(default_factory=ViewConfig)
+    progress: bool = True
+    factory: str = DEFAULT_FACTORY
+
+    def __post_init__(self) -> None:
+        if int(self.shapes_per_category) <= 0:
+            raise ValueError(f"shapes per category must be > 0, got {self.shapes_per_category}")
+        if int(self.views) < 0:
+            raise ValueError(f"views must be >= 0, got {self.views}")
+        if int(self.points) <= 0:
+            raise ValueError(f"points must be > 0, got {self.points}")
+        if int(self.workers) <= 0:
+            raise ValueError(f"workers must be > 0, got {self.workers}")
+        if not self.categories:
+            raise ValueError("no categories given")
+        for c in self.categories:
+            check_category(c)
+        if len(set(self.categories)) != len(self.categories):
+            raise ValueError(f"categories repeat: {list(self.categories)}")
+
+
+def split_counts(n: int) -> dict[str, int]:
+    """Instances per split for ``n`` shapes of a category (70/10/20; val and test get at least
+    one shape each as soon as there are enough shapes for train to keep one)."""
+    test = max(1, round(n * SPLIT_FRACTIONS["test"])) if n >= 2 else 0
+    val = max(1, round(n * SPLIT_FRACTIONS["val"])) if n >= 3 else 0
+    return {"train": n - val - test, "val": val, "test": test}
+
+
+def split_of(index: int, n: int) -> str:
+    """Split of instance ``index`` among ``n`` of its category: the first go to train, then val, test."""
+    counts = split_counts(n)
+    if index < counts["train"]:
+        return "train"
+    return "val" if index < counts["train"] + counts["val"] else "test"
+
+
+def shape_seed(seed: int, category: str, index: int) -> np.random.SeedSequence:
+    """The seed of one shape, from the build seed, the category's name and the instance index."""
+    return np.random.SeedSequence([int(seed), zlib.crc32(category.encode()), int(index)])
+
+
+def shape_id(category: str, index: int) -> str:
+    """Stable id of a generated shape, e.g. ``Mug_0007``."""
+    return f"{category}_{index:04d}"
+
+
+@dataclass(frozen=True)
+class _ShapeTask:
+    category: str
+    index: int
+    seed: int
+    views: int
+    points: int
+    view: ViewConfig
+    factory: str
+
+
+def load_factory(path: str):
+    """The object factory named ``module:function``; a clear error when it cannot be found."""
+    import importlib
+
+    module_name, _, func = path.partition(":")
+    if not module_name or not func:
+        raise ValueError(f"object factory must be 'module:function', got {path!r}")
+    try:
+        return getattr(importlib.import_module(module_name), func)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"cannot load object factory {path!r}: {err}") from None
+
+
+def make_shape(task: _ShapeTask) -> tuple[ShapeClouds, int]:
+    """Generate one shape's labelled clouds; returns them and how many views were resampled."""
+    make_object = load_factory(task.factory)
+    ss = shape_seed(task.seed, task.category, task.index)
+    obj_seq, cloud_seq = ss.spawn(2)
+    obj = make_object(task.category, np.random.default_rng(obj_seq))
+    rng = np.random.default_rng(cloud_seq)
+    full = full_shape_cloud(obj, task.points, rng)
+    views = partial_view_clouds(obj, task.views, task.points, rng, task.view) if task.views else []
+    clouds = ShapeClouds(
+        shape_id(task.category, task.index), task.category,
+        (full.points, full.soft, full.hard),
+        {str(i): (v.points, v.soft, v.hard) for i, v in enumerate(views)},
+    )
+    return clouds, sum(v.resampled for v in views)
+
+
+class PickledListWriter:
+    """Writes one pickled list item by item (so the whole list never sits in memory).
+
+    The stream is a normal pickle: ``pickle.load`` returns the list. Items are pickled without
+    a memo so each is self-contained; the file appears at ``path`` only on :meth:`close`.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(self.path.name + ".part")
+        self._f = open(self._tmp, "wb")
+        self._f.write(pickle.PROTO + bytes([PICKLE_PROTOCOL]) + pickle.EMPTY_LIST)
+
+    def append(self, item: object) -> None:
+        buf = io.BytesIO()
+        pickler = pickle.Pickler(buf, protocol=PICKLE_PROTOCOL)
+        pickler.fast = True  # no memo: the item stands alone in the stream
+        pickler.dump(item)
+        data = buf.getvalue()
+        self._f.write(data[:-1] + pickle.APPEND)  # drop the item's STOP, append it to the list
+
+    def close(self) -> None:
+        self._f.write(pickle.STOP)
+        self._f.close()
+        os.replace(self._tmp, self.path)
+
+
+def class_weights(counts: np.ndarray) -> np.ndarray:
+    """OpenAD's loss weights ``w_j = (max_k c_k / c_j) ** (1/3)`` from per-class point counts.
+
+    A class with no training points gets weight 0: it never appears as a target, so its weight
+    never enters the loss (and an infinite weight would poison any normalisation).
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    weights = np.zeros_like(counts)
+    seen = counts > 0
+    if seen.any():
+        weights[seen] = (counts.max() / counts[seen]) ** (1.0 / 3.0)
+    return weights
+
+
+def _writers(root: Path, split: str, partial: bool) -> dict[str, PickledListWriter]:
+    return {fmt: PickledListWriter(root / fmt / data_file(fmt, split, partial)) for fmt in FORMATS}
+
+
+def build_dataset(config: BuildConfig) -> dict:
+    """Build the data set described by ``config`` into ``config.out``; returns the meta dict."""
+    from tqdm import tqdm
+
+    out = Path(config.out)
+    if out.exists() and not config.overwrite:
+        raise FileExistsError(f"output folder {out} exists; pass --overwrite to replace it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.build-", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    try:
+        meta = _build_into(tmp, config, tqdm)
+        _move_into_place(tmp, out, config.overwrite)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return meta
+
+
+def _move_into_place(tmp: Path, out: Path, overwrite: bool) -> None:
+    if out.exists():
+        if not overwrite:
+            raise FileExistsError(f"output folder {out} appeared during the build; pass --overwrite to replace it")
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+        os.replace(tmp, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, out)
+
+
+def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
+    n = int(config.shapes_per_category)
+    load_factory(config.factory)  # fail early, in this process
+    tasks = [
+        _ShapeTask(c, i, int(config.seed), int(config.views), int(config.points), config.view, config.factory)
+        for c in config.categories for i in range(n)
+    ]
+    writers = {s: {"full": _writers(root, s, False), "partial": _writers(root, s, True) if config.views else {}}
+               for s in SPLITS}
+    makers = {"affordancenet": affordancenet_records, "openad": openad_records}
+    counts = {s: {"full_shape": np.zeros(NUM_CLASSES, np.int64), "partial_view": np.zeros(NUM_CLASSES, np.int64)}
+              for s in SPLITS}
+    shapes = {s: {c: 0 for c in config.categories} for s in SPLITS}
+    resampled = 0
+    bar = tqdm(total=len(tasks), desc="shapes", unit="shape", disable=not config.progress)
+    if config.workers > 1:
+        pool = multiprocessing.get_context().Pool(int(config.workers))
+        results = pool.imap(make_shape, tasks, chunksize=2)
+    else:
+        pool = None
+        results = map(make_shape, tasks)
+    try:
+        for task, (clouds, n_resampled) in zip(tasks, results):
+            split = split_of(task.index, n)
+            shapes[split][task.category] += 1
+            resampled += n_resampled
+            counts[split]["full_shape"] += np.bincount(clouds.full[2], minlength=NUM_CLASSES)
+            for _, _, hard in clouds.views.values():
+                counts[split]["partial_view"] += np.bincount(hard, minlength=NUM_CLASSES)
+            for kind, is_partial in (("full", False), ("partial", True)):
+                for fmt, writer in writers[split][kind].items():
+                    writer.append(makers[fmt]([clouds], is_partial)[0])
+            bar.update(1)
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.close()
+            pool.join()
+    for split in SPLITS:
+        for group in writers[split].values():
+            for writer in group.values():
+                writer.close()
+
+    weights = {kind: class_weights(counts["train"][kind]).round(6).tolist() for kind in ("full_shape", "partial_view")}
+    _write_json(root / "class_weights.json", {
+        "formula": "w_j = (max_k c_k / c_j) ** (1/3), c_j = train point count of class j; 0 where c_j = 0",
+        "labels": list(TRAIN_LABELS),
+        **weights,
+        "train_counts": {k: v.tolist() for k, v in counts["train"].items()},
+    })
+    meta = {
+        "generator": "openad_gym procedural objects",
+        "generator_version": GENERATOR_VERSION,
+        "seed": int(config.seed),
+        "categories": list(config.categories),
+        "affordances": list(AFFORDANCES),
+        "labels": list(TRAIN_LABELS),
+        "synonym_labels": list(SYNONYM_LABELS),
+        "points_per_cloud": int(config.points),
+        "views_per_shape": int(config.views),
+        "shapes_per_category": n,
+        "split_fractions": SPLIT_FRACTIONS,
+        "view_config": asdict(config.view),
+        "formats": {fmt: {s: [data_file(fmt, s, False)] + ([data_file(fmt, s, True)] if config.views else [])
+                          for s in SPLITS} for fmt in FORMATS},
+        "counts": {
+            s: {
+                "shapes": sum(shapes[s].values()),
+                "shapes_per_category": shapes[s],
+                "partial_views": sum(shapes[s].values()) * int(config.views),
+                "points_per_label": {k: dict(zip(TRAIN_LABELS, v.tolist())) for k, v in counts[s].items()},
+            }
+            for s in SPLITS
+        },
+        "resampled_views": int(resampled),
+    }
+    _write_json(root / "meta.json", meta)
+    return meta
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
