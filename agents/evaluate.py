@@ -66,7 +66,8 @@ def load_goals(goals: str | list[Goal]) -> list[Goal]:
 
 def env_categories(env: gym.Env) -> tuple[str, ...]:
     """The categories the env draws objects from (all categories if it does not say)."""
-    cats = getattr(env.unwrapped, "categories", None)
+    u = env.unwrapped
+    cats = getattr(getattr(u, "cfg", None), "categories", None) or getattr(u, "categories", None)
     return tuple(cats) if cats else CATEGORIES
 
 

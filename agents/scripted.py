@@ -39,8 +39,8 @@ class ScriptedConfig:
     close_steps: int = 8            # Grasp: steps with the gripper closing before lifting
     reach_tol: float = 0.012        # a waypoint counts as reached within this distance
     phase_timeout: int = 45         # give up waiting for a waypoint after this many steps
-    gripper_open: float = 1.0       # action[3] value that opens the gripper
-    gripper_close: float = -1.0     # action[3] value that closes it
+    gripper_open: float = -1.0      # last action entry: -1 opens the gripper fully
+    gripper_close: float = 1.0      # ... +1 closes it (opening = max * (1 - a) / 2)
 
 
 def gripper_to_world(tcp_yaw: np.ndarray) -> np.ndarray:
@@ -88,12 +88,10 @@ class ScriptedPolicy:
     def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
         shape = env.action_space.shape or (4,)
         self.yaw_dims = max(0, shape[0] - 4)
-        unwrapped = env.unwrapped
-        for name in ("max_step", "action_scale", "step_size"):
-            value = getattr(unwrapped, name, None)
-            if isinstance(value, (int, float)) and value > 0:
-                self.cfg.max_step = float(value)
-                break
+        env_cfg = getattr(env.unwrapped, "cfg", None)
+        value = getattr(env_cfg, "max_delta", None)
+        if isinstance(value, (int, float)) and value > 0:
+            self.cfg.max_step = float(value)
         self.phase = "approach" if self.task == "touch" else "pregrasp"
         self.steps_in_phase = 0
         self.latched = None
@@ -150,11 +148,10 @@ class ScriptedPolicy:
 
     # Action -------------------------------------------------------------------------------------
     def _action(self, delta_world: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last."""
         move = np.clip(delta_world / self.cfg.max_step, -1.0, 1.0)
-        action = [*move, grip]
-        if self.yaw_dims:
-            action += [self._yaw_command(obs)] + [0.0] * (self.yaw_dims - 1)
-        return np.asarray(action, dtype=np.float32)
+        yaw = [self._yaw_command(obs)] + [0.0] * (self.yaw_dims - 1) if self.yaw_dims else []
+        return np.asarray([*move, *yaw, grip], dtype=np.float32)
 
     def _yaw_command(self, obs: dict[str, np.ndarray]) -> float:
         """Turn so the fingers (closing along tool y) close across the region's narrow side."""

@@ -33,6 +33,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, load_algo_config
 from openad_gym.agents.envs import check_env_id
+from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
 from openad_gym.agents.policy_io import (MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir,
                                          save_policy, write_json_atomic)
 
@@ -104,6 +105,7 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> Ve
         norm = dict(cfg.normalize)
         if not training:
             norm["norm_reward"] = False
+        norm.setdefault("norm_obs_keys", normalized_keys(venv.observation_space))
         venv = VecNormalize(venv, training=training, gamma=cfg.algo_kwargs.get("gamma", 0.99), **norm)
     return venv
 
@@ -171,8 +173,10 @@ def train(s: TrainSettings) -> TrainResult:
                               tensorboard_log=str(out / "tb"))
         model.set_random_seed(s.seed + model.num_timesteps)
     else:
+        kwargs = cfg.sb3_kwargs()
+        kwargs["policy_kwargs"] = default_policy_kwargs(venv.observation_space, kwargs.get("policy_kwargs"))
         model = algo_cls(cfg.policy, venv, seed=s.seed, device="cpu", verbose=s.verbose,
-                         tensorboard_log=str(out / "tb"), **cfg.sb3_kwargs())
+                         tensorboard_log=str(out / "tb"), **kwargs)
 
     checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta)
     evaluator = SuccessEvalCallback(

@@ -35,4 +35,4 @@ def test_grasp_phases_run_in_order():
         assert action.shape == (4,) and np.all(np.abs(action) <= 1)
     order = list(dict.fromkeys(phases))
     assert order == ["pregrasp", "descend", "close", "lift"]
-    assert obs["gripper"][0] == 0.0  # closed by the end (toy gripper integrates action[3])
+    assert obs["gripper"][0] == 0.0  # closed by the end (+1 closes, as in the real envs)

@@ -86,7 +86,7 @@ class ToyTouchEnv(gym.Env):
             raise KeyboardInterrupt
         action = np.clip(np.asarray(action, dtype=np.float64), -1, 1)
         self.tip = np.clip(self.tip + 0.02 * action[:3], -0.5, 0.5)
-        self.width = float(np.clip(self.width + 0.2 * action[3], 0, 1))
+        self.width = float((1.0 - action[-1]) / 2.0)  # like the real envs: -1 open, +1 closed
         dist = float(np.linalg.norm(self.tip - self.target))
         success = dist < 0.015
         reward = -dist + (10.0 if success else 0.0)
