@@ -13,7 +13,7 @@
   <default>
     <default class="gripper">
       <geom contype="2" conaffinity="1" rgba="0.15 0.15 0.15 1" friction="0.6"/>
-      <joint type="slide" range="0 0.0425" armature="0.01" damping="2"/>
+      <joint type="slide" range="0 0.0425" armature="0.01" damping="300"/>
       <default class="pad">
         <geom type="box" size="0.011 0.003 0.0175" friction="1.0 0.01 0.0001" condim="4"
               solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.55 0.55 0.55 1"/>
@@ -45,7 +45,7 @@
   </equality>
 
   <actuator>
-    <position name="gripper" joint="left_finger_joint" gear="2" ctrlrange="0 0.085" kp="750" kv="20" forcelimited="true"
+    <position name="gripper" joint="left_finger_joint" gear="2" ctrlrange="0 0.085" kp="3000" forcelimited="true"
               forcerange="-60 60"/>
   </actuator>
 </mujoco>

@@ -3,7 +3,8 @@
   seven hinges about their local z axes, body offsets and orientations of the public models, the
   published link masses, and the real joint torque limits as actuator force limits. Collision and
   visual geometry are capsules and cylinders sized to the real links. Gravity compensation is on for
-  every link, so the position servos only fight inertia and contacts.
+  every link, so the position servos only fight inertia and contacts. Servo gains kp 2000 N m/rad,
+  kv 100 N m s/rad (about critically damped for the shoulder; kv 200 doubles the tracking lag).
 
   Collision classes: arm and gripper geoms use contype 2 / conaffinity 1 (they touch the world and
   objects, never themselves); table, floor and objects use contype 1 / conaffinity 3.
@@ -14,7 +15,7 @@
   <default>
     <default class="iiwa">
       <joint axis="0 0 1" armature="0.1" damping="0.5"/>
-      <position kp="2000" kv="200" forcelimited="true"/>
+      <position kp="2000" kv="100" forcelimited="true"/>
       <default class="iiwa_col">
         <geom contype="2" conaffinity="1" group="0" rgba="0.92 0.45 0.1 1" friction="0.6"/>
       </default>

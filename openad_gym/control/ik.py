@@ -50,7 +50,7 @@ class IKConfig:
     """Settings of :class:`IKController` (SI units; workspace in world coordinates)."""
 
     dt: float = 0.05  # control period the joint velocity limits apply over
-    iterations: int = 2  # solve_ik calls per compute()
+    iterations: int = 1  # solve_ik calls per compute(); 1 tracks as well as 2 at 20 Hz and costs half
     solver: str = "daqp"
     position_cost: float = 1.0
     orientation_cost: float = 0.5
