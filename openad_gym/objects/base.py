@@ -59,7 +59,10 @@ class Region:
     normal agrees with that direction (1 at ``cos >= normal_cos``, 0 at ``cos <= normal_cos - 0.3``),
     which tells an inner wall (normal inward) from the outer wall at the same place, or a seat's
     top from its bottom. ``inward`` marks a region whose normal condition points toward the
-    region's own axis (the inside of a container); the check is done per point.
+    region's own axis (the inside of a container); the check is done per point. ``outward`` is
+    its mirror, pointing away from the axis (the outer wall of a container). With ``inward`` or
+    ``outward`` and ``normal`` both set, a point passes if either direction agrees. The region's
+    axis is its local z axis through ``pos``; ``normal`` is given in the object frame.
     """
 
     affordance: str
@@ -72,8 +75,11 @@ class Region:
     normal: Vec3 | None = None
     normal_cos: float = 0.5
     inward: bool = False
+    outward: bool = False
 
     def __post_init__(self) -> None:
+        if self.inward and self.outward:
+            raise ValueError(f"Region {self.affordance!r}: inward and outward are exclusive")
         if self.affordance not in AFFORDANCES:
             raise ValueError(f"Region: unknown affordance {self.affordance!r}; known: {AFFORDANCES}")
         if self.kind not in PRIMITIVES:
