@@ -86,3 +86,19 @@ def test_interrupted_run_saves_a_checkpoint_and_resumes_to_the_total(hp, tmp_pat
     res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
     assert not res.interrupted and res.num_timesteps >= 512
     assert read_meta(out / "final")["num_timesteps"] == res.num_timesteps
+
+
+def test_ship_copies_the_policy_with_a_card(hp, tmp_path):
+    from openad_gym.agents.evaluate import EvalSettings, evaluate
+    from openad_gym.agents.ship import overall_rows, ship_policy
+
+    out = tmp_path / "run"
+    train(_settings(hp, out, timesteps=256))
+    evaluate(EvalSettings(env_id=TOY_ID, policy=str(out / "final"), episodes=4, out=tmp_path / "ev",
+                          progress_bar=False))
+    rows = overall_rows(tmp_path / "ev" / "summary.json", "train", "openad-gym evaluate ...")
+    dest = ship_policy(out / "final", TOY_ID, out, rows, dest=tmp_path / "shipped" / TOY_ID)
+    card = (dest / "card.md").read_text()
+    assert "| seed | 3 |" in card and "| train | detector | 4 |" in card
+    assert read_meta(dest)["card"]["scores"][0]["n"] == 4
+    assert (dest / "model.zip").is_file() and (dest / "vecnormalize.pkl").is_file()

@@ -1,0 +1,80 @@
+"""Shipping a trained policy: copy its folder into ``assets/policies/<env id>/`` with a card.
+
+The card (``card.md``, plus the same facts in ``policy.json``) records how the policy was made
+and how it scores: the training command, seed, timesteps, wall time, machine, and the
+evaluation table (success with 95% Wilson intervals, over the episodes evaluated).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from openad_gym.agents.policies import shipped_policy_dir
+from openad_gym.agents.policy_io import META_FILE, read_meta, resolve_policy_dir, write_json_atomic
+
+
+def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: list[dict[str, Any]],
+              notes: str = "") -> str:
+    """The markdown card of a shipped policy."""
+    lines = [
+        f"# Shipped policy: {env_id} ({meta.get('algo', 'ppo').upper()})", "",
+        "| what | value |", "|---|---|",
+        f"| training command | `{run.get('command', '?')}` |",
+        f"| seed | {meta.get('seed', '?')} |",
+        f"| timesteps (this checkpoint) | {meta.get('num_timesteps', '?')} |",
+        f"| checkpoint kind | {meta.get('kind', '?')} |",
+        f"| training wall time | {float(run.get('wall_s', 0.0)) / 60:.1f} min |",
+        f"| machine | {run.get('machine', '?')} |",
+        f"| env keywords | `{json.dumps(meta.get('env_kwargs', {}))}` |", "",
+        "## Scores", "",
+        "| goals | perception | episodes | success | 95% Wilson CI | mean length |", "|---|---|---|---|---|---|",
+    ]
+    for e in evals:
+        lines.append(f"| {e['goals']} | {e['perception']} | {e['n']} | {100 * e['rate']:.1f}% | "
+                     f"[{100 * e['ci_low']:.1f}, {100 * e['ci_high']:.1f}] | {e['mean_length']:.1f} |")
+    lines += ["", "Evaluation command: `" + " ".join(str(e.get("command", "")) for e in evals[:1]) + "` (and the "
+              "same with the other goal sets / perception modes).", ""]
+    if notes:
+        lines += ["## Notes", "", notes, ""]
+    return "\n".join(lines)
+
+
+def overall_rows(summary_path: Path | str, goals: str, command: str = "") -> list[dict[str, Any]]:
+    """The ``overall`` rows of an evaluation's ``summary.json``, tagged with the goal set."""
+    data = json.loads(Path(summary_path).read_text())
+    return [{**g, "goals": goals, "command": command} for g in data["groups"] if g["group"] == "overall"]
+
+
+def ship_policy(policy: Path | str, env_id: str, run_dir: Path | str, evals: list[dict[str, Any]],
+                notes: str = "", dest: Path | None = None) -> Path:
+    """Copy ``policy`` to the shipped location of ``env_id`` with its card, atomically."""
+    src = resolve_policy_dir(policy)
+    dest = Path(dest) if dest is not None else shipped_policy_dir(env_id)
+    run_path = Path(run_dir) / "run.json"
+    run = json.loads(run_path.read_text()) if run_path.is_file() else {}
+    meta = read_meta(src)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp"))
+    try:
+        for f in src.iterdir():
+            if f.is_file():
+                shutil.copy2(f, tmp / f.name)
+        card = {"command": run.get("command"), "wall_s": run.get("wall_s"), "machine": run.get("machine"),
+                "scores": [{k: e[k] for k in ("goals", "perception", "n", "successes", "rate", "ci_low", "ci_high")}
+                           for e in evals]}
+        write_json_atomic(tmp / META_FILE, {**meta, "card": card})
+        (tmp / "card.md").write_text(card_text(env_id, meta, run, evals, notes))
+        if dest.exists():
+            old = dest.with_name(f".{dest.name}.old{os.getpid()}")
+            os.replace(dest, old)
+            shutil.rmtree(old)
+        os.replace(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return dest
