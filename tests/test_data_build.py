@@ -3,6 +3,10 @@ weights, what the readers read back, and refusals of bad input."""
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import json
 
 import numpy as np

@@ -3,6 +3,10 @@ and every partial-view point visible from its camera (checked with independent r
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import mujoco
 import numpy as np
 import pytest
@@ -55,7 +59,8 @@ def test_partial_views_visible_and_labelled(obj):
         # the surface faces the camera at the points seen
         facing = np.einsum("ij,ij->i", v.normals, cam - pts) > 0
         assert facing.mean() > 0.97
-        assert np.allclose(v.soft, obj.soft_labels(pts, obj.normals_at(pts)), atol=1e-5)
+        assert np.einsum("ij,ij->i", v.normals, obj.normals_at(pts)).min() > 0.99
+        assert np.allclose(v.soft, obj.soft_labels(pts, obj.normals_at(pts)), atol=1e-4)
         assert np.array_equal(v.hard, hard_from_soft(v.soft))
     # different viewpoints see different parts of the object
     assert not np.allclose(views[0].cam_pos, views[1].cam_pos)

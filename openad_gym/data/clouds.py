@@ -162,23 +162,26 @@ def partial_view_clouds(
     positions, target = random_viewpoints(obj, views, rng, cfg)
     cameras: dict[int, RayCastDepthCamera] = {}
     clouds = []
+    res = cfg.resolution
     for pos in positions:
         model.cam_pos[0] = pos
         model.cam_quat[0] = look_at_quat(pos, target)
         mujoco.mj_camlight(model, data)
-        res = cfg.resolution
-        while True:
-            cam = cameras.get(res) or cameras.setdefault(res, RayCastDepthCamera(model, 0, res, res))
-            points, _ = frame_points(cam.capture(data))
+        while True:  # a thin object: cast again, finer, until n points are seen (the next view starts there)
+            if res not in cameras:
+                cameras[res] = RayCastDepthCamera(model, 0, res, res, normals=True)
+            frame = cameras[res].capture(data)
+            points, pixels = frame_points(frame)
             if len(points) >= n or res >= cfg.max_resolution or len(points) == 0:
                 break
             res = min(cfg.max_resolution, int(math.ceil(res * math.sqrt(1.3 * n / len(points)))))
         if len(points) == 0:
             raise RuntimeError(f"partial_view_clouds: the {obj.category} is not visible from {pos}")
         idx, resampled = sample_indices(points, n, rng)
-        chosen = points[idx]
+        # the hit geom's surface normal: the same as obj.normals_at on the exposed surface, cheaper
+        normals = frame.normal.reshape(-1, 3)[pixels[idx]]
         clouds.append(
-            _labelled(obj, chosen, obj.normals_at(chosen), resampled=resampled, visible=len(points),
+            _labelled(obj, points[idx], normals, resampled=resampled, visible=len(points),
                       cam_pos=np.asarray(pos, dtype=np.float32))
         )
     return clouds

@@ -100,6 +100,8 @@ class DepthFrame:
     cam_pos: np.ndarray
     cam_mat: np.ndarray
     intrinsics: CameraIntrinsics
+    normal: np.ndarray | None = None
+    """(H, W, 3) world-frame surface normals of the hits (ray-cast back-end with ``normals=True``)."""
 
     def mask_of(self, geom_ids: np.ndarray | list[int] | set[int]) -> np.ndarray:
         """(H, W) bool: pixels with a valid depth that see one of ``geom_ids``."""
@@ -182,8 +184,10 @@ class RayCastDepthCamera(_DepthCameraBase):
         depth_range: tuple[float, float] = (0.0, math.inf),
         bodyexclude: int = -1,
         geomgroup: np.ndarray | None = None,
+        normals: bool = False,
     ) -> None:
         super().__init__(model, camera, width, height, depth_range)
+        self.normals = normals
         rays = self.intrinsics.pixel_rays()
         self._ray_norm = np.linalg.norm(rays, axis=1)
         self._unit_rays = rays / self._ray_norm[:, None]
@@ -192,6 +196,7 @@ class RayCastDepthCamera(_DepthCameraBase):
         n = rays.shape[0]
         self._geom = np.zeros(n, dtype=np.int32)
         self._dist = np.zeros(n, dtype=np.float64)
+        self._normal = np.zeros(3 * n, dtype=np.float64) if normals else None
 
     def capture(self, data: mujoco.MjData) -> DepthFrame:
         """Cast the rays for the current ``data`` (kinematics must be up to date: mj_forward)."""
@@ -200,14 +205,17 @@ class RayCastDepthCamera(_DepthCameraBase):
         n = self._dist.shape[0]
         mujoco.mj_multiRay(
             self.model, data, pos, vec, self.geomgroup, True, self.bodyexclude,
-            self._geom, self._dist, None, n, 1e6,
+            self._geom, self._dist, self._normal, n, 1e6,
         )
         dist = self._dist.copy()
         hit = dist >= 0
         depth = np.where(hit, dist / self._ray_norm, 0.0)
         geom = np.where(hit, self._geom, -1)
         h, w = self.intrinsics.height, self.intrinsics.width
-        return self._finish(depth.reshape(h, w), geom.reshape(h, w), data)
+        frame = self._finish(depth.reshape(h, w), geom.reshape(h, w), data)
+        if self._normal is not None:
+            frame.normal = np.where((frame.depth > 0)[..., None], self._normal.reshape(h, w, 3), 0.0)
+        return frame
 
 
 class RenderDepthCamera(_DepthCameraBase):
