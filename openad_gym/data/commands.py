@@ -96,7 +96,7 @@ def run_show(args: argparse.Namespace) -> int:
         title = f"generated, seed {args.seed} ({'partial' if args.partial else 'full shape'})"
     if not samples:
         raise ValueError(f"no shapes of {list(cats)} found to show")
-    per_row = min(len(samples), args.per_category * (2 if len(cats) > 4 else 1))
+    per_row = min(len(samples), max(6, args.per_category * (2 if len(cats) > 4 else 1)))
     plot_clouds(samples, args.out, per_row, title)
     print(f"wrote {args.out} ({len(samples)} clouds)")
     return 0

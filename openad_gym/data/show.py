@@ -47,7 +47,7 @@ def plot_clouds(samples: list[tuple[str, np.ndarray, np.ndarray]], out: Path, pe
         ax.set_title(caption, fontsize=7)
         used.update(np.unique(labels).tolist())
     handles = [Patch(color=colors[i], label=TRAIN_LABELS[i]) for i in sorted(used)]
-    fig.legend(handles=handles, loc="lower center", ncol=min(10, len(handles)), fontsize=7, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=max(1, min(len(handles), 2 * per_row)), fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=9)
     out = Path(out)
