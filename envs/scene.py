@@ -58,6 +58,7 @@ class SceneConfig:
     home_q: tuple[float, ...] = tuple(HOME_Q)
     object_friction: float | None = None  # None keeps each part's own friction
     integrator: str = "implicitfast"
+    sleep: bool = True  # let resting objects sleep (MuJoCo islands); contact with the robot wakes them
 
     def __post_init__(self) -> None:
         if self.timestep <= 0 or self.n_substeps < 1:
@@ -171,6 +172,8 @@ class Scene:
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{cfg.integrator.upper()}")
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
+        if cfg.sleep:
+            spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         spec.visual.headlight.ambient = [0.4, 0.4, 0.4]
         spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
         w, h = cfg.camera_resolution
@@ -181,7 +184,7 @@ class Scene:
         world.add_geom(
             name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05],
             pos=[0, 0, cfg.table_top_z - cfg.floor_depth], rgba=[0.82, 0.82, 0.85, 1],
-            contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
+            contype=WORLD_CONTYPE, conaffinity=WORLD_CONTYPE,  # catches dropped objects; the arm cannot reach it
         )
         add_table(spec, cfg, visual=True)
         world.add_light(name="key_light", pos=[0.6, -0.6, 2.0], dir=[0, 0.3, -1], castshadow=cfg.shadows,

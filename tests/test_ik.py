@@ -125,3 +125,28 @@ def test_infeasible_qp_keeps_last_safe_target_without_raising(scene):
     assert ik.last_failed and ik.n_failures == 1
     assert np.all(np.isfinite(out)) and np.all(np.abs(out) <= JOINT_LIMITS + 1e-12)
     np.testing.assert_allclose(out[[0, 2, 3, 4, 5, 6]], q[[0, 2, 3, 4, 5, 6]])
+
+
+def _min_pad_table_gap(model, data):
+    gaps = []
+    for pad in ("left_pad", "right_pad"):
+        g = model.geom(pad).id
+        top = data.geom_xpos[g][2] - model.geom_size[g][2]  # tool points down: the pad's lowest face
+        gaps.append(top)
+    return min(gaps)
+
+
+@pytest.mark.parametrize("avoid", [True, False])
+def test_collision_avoidance_keeps_the_pads_off_the_table(scene, avoid):
+    ik = scene.make_controller(IKConfig(collision_avoidance=avoid))
+    ik.set_target([0.6, 0.0, 0.0], yaw=0.0)  # the tool centre on the tabletop: pads would sink 17.5 mm
+    for _ in range(80):
+        ik.compute(None)
+    data = mujoco.MjData(ik.model)
+    data.qpos[:] = ik.q
+    mujoco.mj_kinematics(ik.model, data)
+    lowest = _min_pad_table_gap(ik.model, data)
+    if avoid:
+        assert lowest >= ik.config.min_distance - 1.5e-3 and ik.n_failures == 0
+    else:
+        assert lowest < -0.01

@@ -62,7 +62,8 @@ class IKConfig:
     collision_geoms: tuple[str, ...] = GRIPPER_GEOMS + ("link7_col", "link6_col")
     obstacle_geoms: tuple[str, ...] = ("table_top",)
     min_distance: float = 0.003  # m, kept between the gripper and the tabletop
-    detection_distance: float = 0.05  # m, pairs closer than this become constraints
+    collision_gain: float = 0.5  # fraction of the remaining gap (beyond min_distance) one step may close
+    detection_distance: float = 0.08  # m, pairs closer than this become constraints (> one step of tool travel)
     workspace_lo: tuple[float, float, float] = (0.25, -0.55, 0.0)
     workspace_hi: tuple[float, float, float] = (1.0, 0.55, 0.7)
     resync_tolerance: float = 0.15  # rad; commanded vs measured joint gap that triggers a re-sync
@@ -75,6 +76,8 @@ class IKConfig:
             raise ValueError(f"IKConfig: iterations must be >= 1, got {self.iterations}")
         if np.any(np.asarray(self.workspace_lo) >= np.asarray(self.workspace_hi)):
             raise ValueError(f"IKConfig: workspace_lo {self.workspace_lo} must be below workspace_hi {self.workspace_hi}")
+        if not 0.0 < self.collision_gain <= 1.0:
+            raise ValueError(f"IKConfig: collision_gain must be in (0, 1], got {self.collision_gain}")
         if len(self.posture) != 7:
             raise ValueError(f"IKConfig: posture must have 7 joint angles, got {len(self.posture)}")
 
@@ -127,8 +130,12 @@ class IKController:
         self.limits: list[mink.Limit] = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, velocities)]
         if cfg.collision_avoidance:
             name_ids(model, mujoco.mjtObj.mjOBJ_GEOM, cfg.collision_geoms + cfg.obstacle_geoms)
+            # mink bounds the step's normal displacement by gain * (d - d_min) / dt, so a 50 ms step
+            # with gain 0.85 may close 17 gaps' worth and sinks into the table (measured: 4.6 mm);
+            # scaling the gain by the iteration's dt makes it "close this fraction of the gap".
             self.limits.append(mink.CollisionAvoidanceLimit(
                 model, geom_pairs=[(list(cfg.collision_geoms), list(cfg.obstacle_geoms))],
+                gain=cfg.collision_gain * cfg.dt / cfg.iterations,
                 minimum_distance_from_collisions=cfg.min_distance,
                 collision_detection_distance=cfg.detection_distance,
             ))
