@@ -30,9 +30,10 @@ from openad_gym.control.robot import (
     robot_spec,
 )
 from openad_gym.objects.base import ObjectInstance
+from openad_gym.objects.mjcf import add_object
 
 OBJECT_BODY = "object"
-OBJECT_JOINT = "object_free"
+OBJECT_JOINT = "object/free"  # add_object's freejoint name; geoms are "object/<part name>"
 TABLE_GEOM = "table_top"
 CAMERA_NAME = "depth_camera"
 CAMERA_BODY = "camera_body"
@@ -56,7 +57,7 @@ class SceneConfig:
     camera_resolution: tuple[int, int] = (96, 72)  # width, height
     shadows: bool = False  # shadows cost ~35 ms a frame on a CPU renderer
     home_q: tuple[float, ...] = tuple(HOME_Q)
-    object_friction: float | None = None  # None keeps each part's own friction
+    object_condim: int = 4  # contact dimension of object geoms (4: torsional friction for grasps)
     integrator: str = "implicitfast"
     sleep: bool = True  # let resting objects sleep (MuJoCo islands); contact with the robot wakes them
 
@@ -196,16 +197,10 @@ class Scene:
         return spec
 
     def _add_object_body(self, obj: ObjectInstance, pos: np.ndarray, yaw: float) -> None:
-        body = self._spec.worldbody.add_body(name=OBJECT_BODY, pos=pos, quat=yaw_quat(yaw))
-        body.add_freejoint(name=OBJECT_JOINT)
-        for part in obj.parts:
-            friction = part.friction if self.config.object_friction is None else self.config.object_friction
-            body.add_geom(
-                name=f"object_{part.name}", type=getattr(mujoco.mjtGeom, f"mjGEOM_{part.kind.upper()}"),
-                size=list(part.size), pos=list(part.pos), quat=list(part.quat), density=part.density,
-                friction=[friction, 0.005, 0.0001], rgba=list(part.rgba), condim=4,
-                contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
-            )
+        # The object library's own builder: one free body, one geom per part (contype 1 /
+        # conaffinity 1, so it touches the table and the robot's contype-2 geoms).
+        add_object(self._spec, obj, name=OBJECT_BODY, pos=pos, quat=yaw_quat(yaw), free=True,
+                   condim=self.config.object_condim)
 
     def _compile(self) -> None:
         self.model = compile_spec(self._spec)

@@ -63,7 +63,7 @@ def test_set_object_swaps_the_body_quickly():
         expected = 2 if k % 2 == 0 else 1
         assert len(scene.object_geom_ids) == expected
         assert scene.model.ngeom == n_geom - 1 + expected
-    assert mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "object_ear") < 0  # last was the box
+    assert mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "object/ear") < 0  # last was the box
     assert np.median(times) <= 30.0, times
     assert scene.last_rebuild_ms > 0
 
