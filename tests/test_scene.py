@@ -115,3 +115,16 @@ def test_config_changes_layout():
     assert scene.tcp_pos[2] == pytest.approx(0.45, abs=1e-4)  # robot base rides on the pedestal
     ik = scene.make_controller()
     assert ik.config.workspace_lo[2] == pytest.approx(0.1)
+
+
+def test_depth_camera_sees_the_object_and_the_table():
+    from openad_gym.perception.camera import RayCastDepthCamera
+
+    scene = Scene(obj=box(half=(0.03, 0.03, 0.05)), pos=(0.62, 0.0))
+    w, h = scene.config.camera_resolution
+    frame = RayCastDepthCamera(scene.model, scene.camera_name, w, h).capture(scene.data)
+    on_object = frame.mask_of(scene.object_geom_ids)
+    on_table = frame.mask_of([scene.table_geom_id])
+    assert on_object.sum() >= 30, on_object.sum()  # a 6 x 6 x 10 cm box at about 0.6 m
+    assert on_table.mean() > 0.3
+    assert 0.2 < np.median(frame.depth[on_object]) < 1.0  # inside the D435's working range
