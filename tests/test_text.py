@@ -9,53 +9,21 @@ import torch
 
 from openad_gym.affordance import text
 from openad_gym.affordance.text import check_phrases, load_text_encoder, resolve_folder
+from openad_gym.affordance.toy import write_tiny_text_model
 
 torch.set_num_threads(1)
 
-WORDS = ["grasp", "grab", "take", "a", "seat", "support", "bear", "pour"]
-
-
-def _tiny_tokenizer(folder: Path) -> int:
-    """Write a whitespace word-level tokenizer (bos / eos around each phrase); returns its size."""
-    from tokenizers import Tokenizer, models, pre_tokenizers, processors
-    from transformers import PreTrainedTokenizerFast
-
-    vocab = {w: i for i, w in enumerate(["[PAD]", "[UNK]", "[BOS]", "[EOS]"] + WORDS)}
-    tok = Tokenizer(models.WordLevel(vocab, unk_token="[UNK]"))
-    tok.pre_tokenizer = pre_tokenizers.Whitespace()
-    tok.post_processor = processors.TemplateProcessing(
-        single="[BOS] $A [EOS]", special_tokens=[("[BOS]", 2), ("[EOS]", 3)])
-    fast = PreTrainedTokenizerFast(tokenizer_object=tok, pad_token="[PAD]", unk_token="[UNK]",
-                                   bos_token="[BOS]", eos_token="[EOS]")
-    fast.save_pretrained(str(folder))
-    return len(vocab)
+WORDS = ("grasp", "grab", "take", "a", "seat", "support", "bear", "pour")
 
 
 @pytest.fixture(scope="module")
 def tiny_clip(tmp_path_factory) -> Path:
-    from transformers import CLIPTextConfig, CLIPTextModelWithProjection
-
-    folder = tmp_path_factory.mktemp("clip")
-    n = _tiny_tokenizer(folder)
-    torch.manual_seed(0)
-    cfg = CLIPTextConfig(vocab_size=n, hidden_size=32, intermediate_size=37, num_hidden_layers=1,
-                         num_attention_heads=2, max_position_embeddings=64, projection_dim=24,
-                         bos_token_id=2, eos_token_id=3, pad_token_id=0)
-    CLIPTextModelWithProjection(cfg).save_pretrained(str(folder))
-    return folder
+    return write_tiny_text_model(tmp_path_factory.mktemp("clip"), "clip", words=WORDS)
 
 
 @pytest.fixture(scope="module")
 def tiny_bert(tmp_path_factory) -> Path:
-    from transformers import BertConfig, BertModel
-
-    folder = tmp_path_factory.mktemp("bert")
-    n = _tiny_tokenizer(folder)
-    torch.manual_seed(0)
-    cfg = BertConfig(vocab_size=n, hidden_size=32, num_hidden_layers=1, num_attention_heads=2,
-                     intermediate_size=37, max_position_embeddings=64)
-    BertModel(cfg).save_pretrained(str(folder))
-    return folder
+    return write_tiny_text_model(tmp_path_factory.mktemp("bert"), "bert", words=WORDS)
 
 
 def test_minilm_default_is_offline_and_semantic():

@@ -123,7 +123,8 @@ class AffordanceDetector:
         model = model_from_checkpoint(data, path)
         cfg = model.cfg
         if text_encoder is None and cfg.head != "linear":
-            text_encoder = shared_text_encoder(cfg.text_encoder)
+            saved = (data.get("meta") or {}).get("text_encoder_path")
+            text_encoder = shared_text_encoder(cfg.text_encoder, saved if saved and Path(saved).is_dir() else None)
         if text_encoder is not None and (text_encoder.name != cfg.text_encoder or text_encoder.dim != cfg.text_dim):
             raise ValueError(
                 f"checkpoint {path} was trained with text encoder {cfg.text_encoder!r} (D={cfg.text_dim}); "

@@ -1,0 +1,77 @@
+"""Splits of a data folder as in-memory clouds for training and evaluation.
+
+Reads with :class:`openad_gym.data.formats.OpenADDataset` (the project's datasets, OpenAD's
+release, or 3D AffordanceNet files), keeps the clouds in the unit sphere, and optionally keeps or
+drops categories (the held-out-category protocol).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from openad_gym.data.formats import OpenADDataset
+from openad_gym.vocabulary import NUM_CLASSES, TRAIN_LABELS
+
+TASKS: tuple[str, ...] = ("full_shape", "partial_view")
+
+
+@dataclass
+class Split:
+    """One split: ``coords`` list of (N, 3) float32, ``labels`` list of (N,) int64 (TRAIN_LABELS
+    indices), ``soft`` list of (N, 18) or None, ``categories`` and ``names`` (shape/view ids)."""
+
+    coords: list[np.ndarray]
+    labels: list[np.ndarray]
+    soft: list[np.ndarray | None]
+    categories: list[str]
+    names: list[str]
+
+    def __len__(self) -> int:
+        return len(self.coords)
+
+    def class_counts(self) -> np.ndarray:
+        """(19,) number of points of each class over the split."""
+        counts = np.zeros(NUM_CLASSES, dtype=np.int64)
+        for lab in self.labels:
+            counts += np.bincount(lab, minlength=NUM_CLASSES)[:NUM_CLASSES]
+        return counts
+
+
+def _category_key(name: str) -> str:
+    return name.lower().replace("_", "").replace(" ", "")
+
+
+def load_split(data: str | Path, split: str, task: str = "full_shape",
+               categories: list[str] | tuple[str, ...] | None = None,
+               exclude: list[str] | tuple[str, ...] | None = None) -> Split:
+    """Clouds of ``split`` ('train' | 'val' | 'test') for ``task`` ('full_shape' | 'partial_view').
+
+    ``categories`` keeps only those, ``exclude`` drops those (names compared case-insensitively).
+    """
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; use one of {', '.join(TASKS)}")
+    ds = OpenADDataset(data, split, partial=(task == "partial_view"), normalize=True)
+    if tuple(ds.label_names) != TRAIN_LABELS:
+        raise ValueError(f"{data}: label names {ds.label_names} are not the 19 OpenAD classes")
+    keep = {_category_key(c) for c in categories} if categories else None
+    drop = {_category_key(c) for c in exclude} if exclude else set()
+    known = {_category_key(c) for c in ds.categories}
+    for c in (keep or set()) | drop:
+        if c not in known:
+            raise ValueError(f"category {c!r} is not in {data} {split}; it has {', '.join(ds.categories)}")
+    out = Split([], [], [], [], [])
+    for s in ds.samples:
+        key = _category_key(s.category)
+        if (keep is not None and key not in keep) or key in drop:
+            continue
+        out.coords.append(np.ascontiguousarray(s.coords, dtype=np.float32))
+        out.labels.append(np.asarray(s.labels, dtype=np.int64))
+        out.soft.append(s.soft)
+        out.categories.append(s.category)
+        out.names.append(s.shape_id if s.view_id is None else f"{s.shape_id}/{s.view_id}")
+    if not out.coords:
+        raise ValueError(f"{data}: no clouds left in {split} ({task}) after the category filter")
+    return out
