@@ -51,7 +51,7 @@ class Mug(ObjectGenerator):
     def build(self, p: dict[str, float]) -> tuple[tuple[Part, ...], tuple[Region, ...]]:
         r, h, t, seg = p["radius"], p["height"], p["wall"], int(p["segments"])
         r_out, r_in = r + t / 2, r - t / 2
-        floor = max(t, 0.005)
+        floor = max(1.5 * t, 0.006)
         mat = dict(density=CERAMIC, friction=0.8, rgba=(0.85, 0.82, 0.75, 1.0))
         parts = frustum_ring("wall", r, 0.0, r, h, t, seg, overlap=0.0, **mat)
         parts.append(cylinder("bottom", (0, 0, floor / 2), r, floor / 2, **mat))
@@ -105,7 +105,7 @@ class Bottle(ObjectGenerator):
         "body_height": (0.10, 0.17),
         "shoulder_height": (0.02, 0.04),
         "neck_radius": (0.010, 0.015),
-        "neck_height": (0.02, 0.04),
+        "neck_height": (0.03, 0.05),
         "wall": (0.002, 0.003),
         "cap_height": (0.012, 0.02),
     }
@@ -123,7 +123,7 @@ class Bottle(ObjectGenerator):
                        density=PLASTIC, friction=0.9, rgba=(0.9, 0.2, 0.2, 1.0))
         parts.append(cap)
         z_cap = z_top - 0.3 * ch
-        z_mid = z_neck + 0.4 * (z_cap - z_neck)
+        z_mid = z_neck + 0.6 * (z_cap - z_neck)
         regions = [
             cylinder_region("contain", r + t, floor - 0.002, z_mid, inward=True, normal=UP, margin=0.005),
             cylinder_region("wrap_grasp", r + t + 0.003, -0.002, z_sh, outward=True, margin=0.006),

@@ -132,10 +132,13 @@ class Chair(ObjectGenerator):
         quat = axis_angle_quat((0, 1, 0), -tilt)
         back_c = (-x + bt / 2 - math.sin(tilt) * bh / 2, 0.0, sh + st + math.cos(tilt) * bh / 2 - 0.002)
         back = box("back", back_c, (bt / 2, y, bh / 2 + 0.004), quat, **WOODEN)
+        axis = np.array([-math.sin(tilt), 0.0, math.cos(tilt)])
+        back_zone = Region("support", "box", (bt / 2 + 0.002, y + 0.002, bh / 2 + 0.002),
+                           tuple(np.asarray(back_c) + axis * 0.004), quat, margin=0.004)  # above the seat only
         parts = [*legs, seat, back]
         regions: list[Region] = [
             box_region("sittable", (-x + bt, -y, sh + st - 0.002), (x, y, sh + st + 0.004), normal=UP, margin=0.004),
-            part_region("support", back, pad=0.002, margin=0.004),
+            back_zone,
             box_region("move", (-x - 0.002, -y - 0.002, -0.002), (x + 0.002, y + 0.002, sh - 0.004), margin=0.004),
         ]
         if p["armrests"]:
@@ -312,7 +315,7 @@ class Dishwasher(ObjectGenerator):
         angle = p["door_angle"] if p["door_angle"] >= 0.3 else 0.0
         dt = 0.01
         # The door hinges about the x axis on the front bottom edge and folds toward -y.
-        hinge = Hinged((0.0, -y, pl), -angle, axis="x")
+        hinge = Hinged((0.0, -y, pl), angle, axis="x")
         door = hinge.box("door", (-x, -dt, 0.0), (x, 0.0, h - pl), **WHITE)
         a = hinge.at((-0.6 * x, -dt - 0.006, h - pl - 0.014))
         b = hinge.at((0.6 * x, -dt - 0.006, h - pl - 0.014))
