@@ -9,7 +9,7 @@ plane z = ``table_top_z``; the robot base stands on a pedestal level with it at 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
