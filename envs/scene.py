@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from openad_gym.control.gripper import Gripper
+from openad_gym.control.ik import IKConfig, IKController
 from openad_gym.control.robot import (
     ARM_ACTUATORS,
     GRIPPER_ACTUATOR,
@@ -327,10 +328,11 @@ class Scene:
         """The kinematic spec (arm, welded gripper, tabletop) for :class:`IKController`."""
         return ik_spec(self.config)
 
-    def make_controller(self, config: "IKConfig | None" = None) -> "IKController":
-        """An :class:`IKController` on this scene's kinematic model, its workspace floor at the tabletop."""
-        from openad_gym.control.ik import IKConfig, IKController
+    def make_controller(self, config: IKConfig | None = None) -> IKController:
+        """An :class:`IKController` on this scene's kinematic model, reset to the arm's current pose.
 
+        Without ``config`` the default workspace is raised with the tabletop (``table_top_z``).
+        """
         cfg = config or IKConfig()
         if config is None and self.config.table_top_z != 0.0:
             lo, hi = list(cfg.workspace_lo), list(cfg.workspace_hi)
