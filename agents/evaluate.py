@@ -18,7 +18,8 @@ import numpy as np
 from tqdm import tqdm
 
 from openad_gym.agents.envs import make_env
-from openad_gym.agents.policies import make_policy
+from openad_gym.agents.policies import make_policy, shipped_policy_dir
+from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
 from openad_gym.envs.goals import Goal, resolve_goal_set
 from openad_gym.vocabulary import CATEGORIES, CATEGORY_AFFORDANCES
@@ -138,8 +139,9 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
     start = time.time()
     records: list[EpisodeRecord] = []
     frames_dir = Path(s.out) / "videos" if (s.out is not None and s.video > 0) else None
+    trained_kwargs = policy_env_kwargs(s.policy, s.env_id) if policy_factory is None else {}
     for perception in s.perceptions:
-        kwargs = {**s.env_kwargs, "perception": perception}
+        kwargs = {**trained_kwargs, **s.env_kwargs, "perception": perception}
         if s.video > 0:
             kwargs["render_mode"] = "rgb_array"
         env = make_env(s.env_id, kwargs)
@@ -172,6 +174,24 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
                 "env_kwargs": s.env_kwargs, "wall_s": wall}
         paths = write_report(records, s.out, meta)
     return EvalResult(records, table, paths, wall)
+
+
+def policy_env_kwargs(spec: str, env_id: str) -> dict[str, Any]:
+    """The env keywords a trained policy was made with (its ``policy.json``), minus perception.
+
+    Evaluating under the same ``obs_mode`` / ``control_mode`` / ``reward_mode`` is what makes the
+    policy's observation space match; perception is the evaluator's choice.
+    """
+    if spec in ("scripted", "random"):
+        return {}
+    path = shipped_policy_dir(env_id) if spec == "default" else Path(spec)
+    try:
+        meta = read_meta(resolve_policy_dir(path))
+    except FileNotFoundError:
+        return {}  # make_policy reports the missing policy with the full message
+    kwargs = dict(meta.get("env_kwargs", {}))
+    kwargs.pop("perception", None)
+    return kwargs
 
 
 def _slug(text: str) -> str:

@@ -1,52 +1,58 @@
-"""A scripted baseline in the spirit of OpenAD's robot demonstration: perceive, pick, move, act.
+"""A scripted baseline in the spirit of OpenAD's robot demonstration: perceive, plan, move, act.
 
-The policy reads only the observation (``state`` entries every obs mode carries): the predicted
-goal region (its centroid, its K best points and its outward normal, all in the gripper frame)
-and the tool-centre position. At each step it
+At reset the policy takes the predicted region: the env's perceived cloud with its goal scores
+(``env.unwrapped.view``: the detector's scores, or the ground truth under ``perception="oracle"``;
+the same cloud the observation is built from), moved to the world frame with the object pose.
+Where an env offers no cloud, it falls back to the observation's region summary (centroid and
+top-K points in the gripper frame). Then:
 
-1. picks a target on the region: the best-scored region point nearest the region's centroid
-   (a real surface point; the centroid of a ring such as a handle can lie in the air);
-2. **Touch**: comes to a point a few cm out along the region normal, then moves in along the
-   normal until the env reports success;
-3. **Grasp**: comes above the target with the gripper open (choosing the yaw, when the action
-   has a yaw entry, so the fingers close across the region's narrow side), descends to it,
-   closes, and lifts.
+- **Touch**: the highest-scored region point with nothing above it (:func:`plan_touch`); come
+  above it, then straight down until the env reports contact in the region.
+- **Grasp**: a top-down grasp on the region (:func:`plan_grasp`: centre, yaw, height); come above
+  it with the gripper open, turning to the yaw when the action has a yaw entry
+  (``control_mode="pd_ee_delta_pos_yaw"``), descend, close, lift.
 
-Motion goes through the env's own actions (the mink IK controller turns the end-effector
-displacement into joint targets). Gripper-frame vectors are turned into world vectors with the
-tool's yaw (``tcp_yaw``), the tool pointing straight down (tool z = world -z, tool x = world -x
-at yaw 0; ``openad_gym.control.ik``).
+Motion goes through the env's own actions: world-frame tool-centre displacements (the mink IK
+controller does the rest), then the yaw rate if any, the gripper last (-1 open, +1 closed).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from openad_gym.agents.grasp_planner import plan_grasp, plan_touch
+
 
 @dataclass
 class ScriptedConfig:
-    """Distances (m), step counts and action conventions of the scripted baseline."""
+    """Distances (m), speeds and step counts of the scripted baseline."""
 
-    max_step: float = 0.02          # end-effector displacement of a unit action (env default)
-    standoff: float = 0.06          # Touch: approach point this far out along the normal
-    pregrasp_height: float = 0.10   # Grasp: come this far above the target first
-    grasp_depth: float = 0.01       # Grasp: go this far below the target point (pads envelop it)
+    max_step: float = 0.02          # tool motion of a unit action (read from the env when it says)
+    max_yaw_step: float = 0.15      # rad of a unit yaw action (read from the env when it says)
+    approach_height: float = 0.08   # come this far above the target first
     lift_height: float = 0.15       # Grasp: lift this far
-    close_steps: int = 8            # Grasp: steps with the gripper closing before lifting
-    reach_tol: float = 0.012        # a waypoint counts as reached within this distance
-    phase_timeout: int = 45         # give up waiting for a waypoint after this many steps
-    gripper_open: float = -1.0      # last action entry: -1 opens the gripper fully
-    gripper_close: float = 1.0      # ... +1 closes it (opening = max * (1 - a) / 2)
+    lift_speed: float = 0.5         # Grasp: fraction of max_step while lifting
+    close_steps: int = 10           # Grasp: steps with the gripper closing before lifting
+    reach_tol: float = 0.008        # a waypoint counts as reached within this distance
+    yaw_tol: float = 0.08           # rad
+    phase_timeout: int = 50         # give up waiting for a waypoint after this many steps
+    stall_steps: int = 6            # descend: stop when the tool moved < 2 mm over this many steps
+    gripper_open: float = -1.0
+    gripper_close: float = 1.0
 
 
 def gripper_to_world(tcp_yaw: np.ndarray) -> np.ndarray:
-    """Rotation (3, 3) from the top-down tool frame at yaw ``atan2(sin, cos)`` to the world."""
+    """Rotation (3, 3) from the top-down tool frame at yaw ``atan2(sin, cos)`` to the world.
+
+    At yaw 0 the tool z axis is world -z and the tool x axis world -x (``openad_gym.control.ik``).
+    """
     c, s = float(tcp_yaw[0]), float(tcp_yaw[1])
-    n = np.hypot(c, s) or 1.0
+    n = math.hypot(c, s) or 1.0
     c, s = c / n, s / n
     rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return rz @ np.diag([-1.0, 1.0, -1.0])
@@ -58,8 +64,13 @@ def _tool_rotation(obs: dict[str, np.ndarray]) -> np.ndarray:
     return np.eye(3)  # an env that gives its vectors in world axes
 
 
+def _yaw(obs: dict[str, np.ndarray]) -> float:
+    y = obs.get("tcp_yaw")
+    return float(math.atan2(y[1], y[0])) if y is not None else 0.0
+
+
 def pick_target(obs: dict[str, np.ndarray]) -> np.ndarray:
-    """The region point to go to (gripper frame): the best point nearest the centroid."""
+    """Observation-only target (gripper frame): the best region point nearest the centroid."""
     centroid = np.asarray(obs["region_centroid"], dtype=float)
     pts = obs.get("region_points")
     if pts is None:
@@ -71,8 +82,22 @@ def pick_target(obs: dict[str, np.ndarray]) -> np.ndarray:
     return cand[np.argmin(np.linalg.norm(cand - centroid, axis=1))]
 
 
+def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The env's perceived cloud in the observation's world frame (table-centred), its goal
+    scores and the table height there; ``None`` when the env does not expose one."""
+    u = env.unwrapped
+    view = getattr(u, "view", None)
+    if view is None or not hasattr(u, "object_pose"):
+        return None
+    pos, mat = u.object_pose()
+    origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+    world = np.asarray(view.points) @ np.asarray(mat).T + pos - origin
+    table_z = float(getattr(getattr(u, "scene_cfg", None), "table_top_z", 0.0)) - origin[2]
+    return world, np.asarray(view.scores, dtype=float), table_z
+
+
 class ScriptedPolicy:
-    """The perceive-pick-move baseline for OpenADTouch-v0 and OpenADGrasp-v0 (see module doc)."""
+    """The perceive-plan-move baseline for OpenADTouch-v0 and OpenADGrasp-v0 (see module doc)."""
 
     def __init__(self, env_id: str, config: ScriptedConfig | None = None):
         self.env_id = env_id
@@ -81,82 +106,106 @@ class ScriptedPolicy:
         self.name = f"scripted-{self.task}"
         self.phase = "approach"
         self.steps_in_phase = 0
-        self.latched: np.ndarray | None = None
         self.yaw_dims = 0
+        self.target: np.ndarray | None = None   # world (table-centred) target, None: from obs
+        self.target_yaw: float | None = None
+        self._history: list[np.ndarray] = []
+        self._lift_z = 0.0
 
     # Policy protocol ----------------------------------------------------------------------------
     def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
         shape = env.action_space.shape or (4,)
         self.yaw_dims = max(0, shape[0] - 4)
         env_cfg = getattr(env.unwrapped, "cfg", None)
-        value = getattr(env_cfg, "max_delta", None)
-        if isinstance(value, (int, float)) and value > 0:
-            self.cfg.max_step = float(value)
-        self.phase = "approach" if self.task == "touch" else "pregrasp"
-        self.steps_in_phase = 0
-        self.latched = None
+        for name, attr in (("max_step", "max_delta"), ("max_yaw_step", "max_yaw_delta")):
+            value = getattr(env_cfg, attr, None)
+            if isinstance(value, (int, float)) and value > 0:
+                setattr(self.cfg, name, float(value))
+        self.phase, self.steps_in_phase, self._history = "approach", 0, []
+        self.target, self.target_yaw = None, None
+        cloud = perceived_cloud(env)
+        if cloud is None:
+            return
+        points, scores, table_z = cloud
+        if self.task == "touch":
+            self.target = plan_touch(points, scores)
+        else:
+            now = _yaw(obs)
+            yaws = now + np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False) if self.yaw_dims else np.array([now])
+            plan = plan_grasp(points, scores, table_z, yaws)
+            self.target = plan.centre
+            self.target_yaw = float(plan.yaw) if self.yaw_dims else None
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        rot = _tool_rotation(obs)
         tcp = np.asarray(obs["tcp_pos"], dtype=float)
-        target_w = tcp + rot @ pick_target(obs)
-        normal_w = rot @ np.asarray(obs.get("region_normal", np.array([0.0, 0.0, -1.0])), dtype=float)
+        target = self.target if self.target is not None else tcp + _tool_rotation(obs) @ pick_target(obs)
         self.steps_in_phase += 1
+        self._history.append(tcp)
         if self.task == "touch":
-            goal, grip = self._touch(tcp, target_w, normal_w)
+            goal, grip = self._touch(tcp, target)
         else:
-            goal, grip = self._grasp(obs, tcp, target_w)
+            goal, grip = self._grasp(obs, tcp, target)
         return self._action(goal - tcp, grip, obs)
 
     # Phases -------------------------------------------------------------------------------------
     def _advance(self, phase: str) -> None:
-        self.phase, self.steps_in_phase = phase, 0
+        self.phase, self.steps_in_phase, self._history = phase, 0, []
 
-    def _reached(self, tcp: np.ndarray, goal: np.ndarray) -> bool:
-        return bool(np.linalg.norm(goal - tcp) < self.cfg.reach_tol or self.steps_in_phase > self.cfg.phase_timeout)
+    def _reached(self, tcp: np.ndarray, goal: np.ndarray, obs: dict[str, np.ndarray] | None = None) -> bool:
+        close = np.linalg.norm(goal - tcp) < self.cfg.reach_tol
+        if close and obs is not None and self.target_yaw is not None:
+            close = abs(_wrap(self.target_yaw - _yaw(obs))) < self.cfg.yaw_tol
+        return bool(close or self.steps_in_phase > self.cfg.phase_timeout)
 
-    def _touch(self, tcp: np.ndarray, target: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, float]:
-        n = normal / (np.linalg.norm(normal) or 1.0)
-        if n[2] < -0.2:  # a downward-facing region cannot be met from above: come from the side
-            n = np.array([n[0], n[1], 0.0]) / (np.linalg.norm(n[:2]) or 1.0)
+    def _stalled(self) -> bool:
+        n = self.cfg.stall_steps
+        return len(self._history) > n and float(np.linalg.norm(self._history[-1] - self._history[-1 - n])) < 0.002
+
+    def _touch(self, tcp: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
+        up = np.array([0.0, 0.0, 1.0])
         if self.phase == "approach":
-            goal = target + self.cfg.standoff * n
+            goal = target + self.cfg.approach_height * up
             if self._reached(tcp, goal):
                 self._advance("press")
             return goal, self.cfg.gripper_close
-        return target - 0.01 * n, self.cfg.gripper_close  # push slightly past the surface
+        # pad tips sit 1.75 cm below the tool centre: aim them 1 cm into the surface
+        return target + (0.0175 - 0.01) * up, self.cfg.gripper_close
 
     def _grasp(self, obs: dict[str, np.ndarray], tcp: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
         c = self.cfg
         up = np.array([0.0, 0.0, 1.0])
-        if self.phase == "pregrasp":
-            goal = target + c.pregrasp_height * up
-            if self._reached(tcp, goal):
+        if self.phase == "approach":
+            goal = target + c.approach_height * up
+            if self._reached(tcp, goal, obs):
                 self._advance("descend")
             return goal, c.gripper_open
         if self.phase == "descend":
-            goal = target - c.grasp_depth * up
-            if self._reached(tcp, goal):
-                self.latched = goal
+            if self._reached(tcp, target) or self._stalled():
+                self._lift_z = float(tcp[2])
                 self._advance("close")
-            return goal, c.gripper_open
+            return target, c.gripper_open
         if self.phase == "close":
-            if self.steps_in_phase >= c.close_steps:
+            pads = np.asarray(obs.get("gripper", np.zeros(3)))
+            if self.steps_in_phase >= c.close_steps or (pads.size >= 3 and pads[1] > 0 and pads[2] > 0
+                                                        and self.steps_in_phase >= 4):
                 self._advance("lift")
-            return self.latched, c.gripper_close
-        return self.latched + c.lift_height * up, c.gripper_close
+            return np.array([target[0], target[1], self._lift_z]), c.gripper_close
+        # lift slowly, straight up from where the grasp closed
+        self._lift_z = min(self._lift_z + c.lift_speed * c.max_step, float(target[2]) + c.lift_height)
+        return np.array([tcp[0], tcp[1], self._lift_z]), c.gripper_close
 
     # Action -------------------------------------------------------------------------------------
     def _action(self, delta_world: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
         """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last."""
         move = np.clip(delta_world / self.cfg.max_step, -1.0, 1.0)
-        yaw = [self._yaw_command(obs)] + [0.0] * (self.yaw_dims - 1) if self.yaw_dims else []
+        yaw: list[float] = []
+        if self.yaw_dims:
+            rate = 0.0
+            if self.target_yaw is not None and self.phase in ("approach", "descend"):
+                rate = float(np.clip(_wrap(self.target_yaw - _yaw(obs)) / self.cfg.max_yaw_step, -1.0, 1.0))
+            yaw = [rate] + [0.0] * (self.yaw_dims - 1)
         return np.asarray([*move, *yaw, grip], dtype=np.float32)
 
-    def _yaw_command(self, obs: dict[str, np.ndarray]) -> float:
-        """Turn so the fingers (closing along tool y) close across the region's narrow side."""
-        if self.task != "grasp" or self.phase not in ("pregrasp",):
-            return 0.0
-        extent = np.asarray(obs.get("region_extent", np.zeros(3)), dtype=float)
-        # fingers close along tool y: if the region is wider along y than along x, turn 90 degrees
-        return 1.0 if extent[1] > 1.2 * extent[0] else 0.0
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -34,5 +34,5 @@ def test_grasp_phases_run_in_order():
         obs, *_ = env.step(action)
         assert action.shape == (4,) and np.all(np.abs(action) <= 1)
     order = list(dict.fromkeys(phases))
-    assert order == ["pregrasp", "descend", "close", "lift"]
+    assert order == ["approach", "descend", "close", "lift"]
     assert obs["gripper"][0] == 0.0  # closed by the end (+1 closes, as in the real envs)

@@ -58,10 +58,11 @@ def test_policy_for_another_observation_space_is_refused(tmp_path):
     run = train(TrainSettings(env_id=TOY_ID, timesteps=256, out=tmp_path / "run", hyperparams_dir=hp,
                               env_kwargs={"extra_obs": 2}, progress_bar=False))
     with pytest.raises(ValueError, match="another observation space.*'extra'"):
-        evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=1, progress_bar=False))
-    # with the same env kwargs it runs, and the trained policy acts through VecNormalize
-    res = evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=2, progress_bar=False,
-                                env_kwargs={"extra_obs": 2}))
+        evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=1, progress_bar=False,
+                              env_kwargs={"extra_obs": 3}))
+    # by default the env is made with the policy's own env kwargs (policy.json), so it runs,
+    # and the trained policy acts through its VecNormalize statistics
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy=str(run.final), episodes=2, progress_bar=False))
     assert len(res.records) == 2 and res.records[0].policy.startswith("ppo:")
 
 

@@ -1,0 +1,132 @@
+"""Top-down grasp and touch planning on a scored point cloud (the env's perceived cloud).
+
+Given the object's cloud in world coordinates and each point's goal score (from the detector,
+or the ground truth for the oracle ablation), choose where a two-finger gripper pointing
+straight down should go:
+
+- :func:`plan_grasp`: a centre, a yaw and a height such that the part between the pads fits the
+  stroke, nothing blocks the fingers on the way down, and the points each pad will meet are in
+  the predicted region. Candidates are region points x yaws x heights; the best feasible one wins.
+- :func:`plan_touch`: a region point with nothing above it, to be touched from above.
+
+Gripper geometry (``assets/gripper.xml``): the fingers close along the tool y axis, which at yaw
+``t`` is world ``(-sin t, cos t, 0)``; the pads are 2.2 cm wide (tool x), 3.5 cm tall, centred
+on the tool centre; fully open they stand 8.5 cm apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GripperGeometry:
+    """The few gripper dimensions planning needs (m)."""
+
+    max_opening: float = 0.085
+    pad_half_width: float = 0.011     # along tool x
+    pad_half_height: float = 0.0175   # along the tool axis (vertical here)
+    finger_thickness: float = 0.015   # pad + finger link, outside the inner face
+    clearance: float = 0.004          # extra room kept around the fingers
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A top-down grasp: tool-centre position (world), yaw (rad), width of the part, score."""
+
+    centre: np.ndarray
+    yaw: float
+    width: float
+    region_score: float
+    feasible: bool
+
+
+def closing_axis(yaw: float) -> np.ndarray:
+    """World direction the fingers close along at ``yaw``."""
+    return np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+
+
+def _candidates(points: np.ndarray, scores: np.ndarray, limit: int, rng: np.random.Generator) -> np.ndarray:
+    region = np.flatnonzero(scores >= 0.5)
+    if len(region) < 3:
+        region = np.argsort(-scores)[: max(3, min(16, len(scores)))]
+    if len(region) > limit:
+        region = rng.choice(region, limit, replace=False)
+    return points[region]
+
+
+def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaw: float,
+                   table_z: float, geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
+    """How good a top-down grasp at ``centre`` (tool-centre position) and ``yaw`` would be."""
+    u = closing_axis(yaw)
+    v = np.array([u[1], -u[0], 0.0])
+    rel = points - centre
+    s, t, dz = rel @ u, rel @ v, rel[:, 2]
+    half_open = geom.max_opening / 2
+    in_width = np.abs(t) < geom.pad_half_width + geom.clearance
+    pad_band = np.abs(dz) < geom.pad_half_height
+    squeezed = in_width & pad_band & (np.abs(s) < half_open - geom.clearance)
+    # the fingers come down outside the squeezed part: nothing may stand there above the pad tips
+    finger_band = (np.abs(s) >= half_open - geom.clearance) & (np.abs(s) <= half_open + geom.finger_thickness)
+    blockers = in_width & finger_band & (dz > -geom.pad_half_height - geom.clearance)
+    low_ok = centre[2] - geom.pad_half_height > table_z + 0.004
+    if squeezed.sum() < 3 or blockers.sum() > 1 or not low_ok:
+        return GraspPlan(centre, yaw, 0.0, 0.0, False)
+    s_in = s[squeezed]
+    lo, hi = float(s_in.min()), float(s_in.max())
+    width = hi - lo
+    near_lo = squeezed & (s <= lo + 0.006)
+    near_hi = squeezed & (s >= hi - 0.006)
+    region_score = float(min(np.mean(scores[near_lo] >= 0.5), np.mean(scores[near_hi] >= 0.5)))
+    centred = centre + u * (lo + hi) / 2  # the coupled fingers centre the part between them
+    fits = width < geom.max_opening - 2 * geom.clearance
+    return GraspPlan(centred, yaw, width, region_score, bool(fits))
+
+
+def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.ndarray,
+               max_candidates: int = 48, seed: int = 0,
+               geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
+    """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``."""
+    points = np.asarray(points, dtype=float)
+    scores = np.asarray(scores, dtype=float)
+    rng = np.random.default_rng(seed)
+    best: GraspPlan | None = None
+    best_key = (-1.0,)
+    for c in _candidates(points, scores, max_candidates, rng):
+        column = np.linalg.norm(points[:, :2] - c[:2], axis=1) < 0.015
+        top = float(points[column, 2].max()) if column.any() else float(c[2])
+        for depth in (0.012, 0.024):
+            z = max(top - depth, table_z + geom.pad_half_height + 0.006)
+            for yaw in yaws:
+                plan = evaluate_grasp(points, scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
+                if not plan.feasible:
+                    continue
+                # region contacts first, then a snug part (less sliding when closing), then height
+                key = (plan.region_score, -abs(plan.width - 0.03), z)
+                if key > best_key:
+                    best, best_key = plan, key
+    if best is None:  # nothing feasible: go for the best region point itself
+        c = points[int(np.argmax(scores))]
+        return GraspPlan(np.array([c[0], c[1], max(c[2] - 0.012, table_z + 0.024)]), float(yaws[0]), 0.0, 0.0, False)
+    return best
+
+
+def plan_touch(points: np.ndarray, scores: np.ndarray, radius: float = 0.015, rise: float = 0.01) -> np.ndarray:
+    """A region point with no object point above it (within ``radius``), best score first."""
+    points = np.asarray(points, dtype=float)
+    scores = np.asarray(scores, dtype=float)
+    order = np.argsort(-scores)
+    region = [i for i in order if scores[i] >= 0.5] or list(order[:16])
+    region_pts = points[region]
+    centroid = region_pts.mean(axis=0)
+    best, best_key = region[0], None
+    for i in region:
+        p = points[i]
+        near = np.linalg.norm(points[:, :2] - p[:2], axis=1) < radius
+        clear = not np.any(points[near, 2] > p[2] + rise)
+        key = (clear, p[2] > centroid[2] - 0.02, -np.linalg.norm(p - centroid))
+        if best_key is None or key > best_key:
+            best, best_key = i, key
+    return points[best]
