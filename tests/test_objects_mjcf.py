@@ -93,3 +93,32 @@ def test_containers_hold_a_dropped_sphere(category):
         assert p[2] < hi[2] and p[2] > 0.0, f"{category} seed {seed}: ball not inside ({p})"
         speed = np.linalg.norm(data.qvel[model.body("ball").dofadr[0]:][:3])
         assert speed < 0.05, f"{category} seed {seed}: ball still moving at {speed:.3f} m/s"
+
+
+def test_mug_handle_leaves_a_hole_a_finger_fits_through():
+    from openad_gym.objects.geometry import union_sdf
+
+    for seed in range(5):
+        mug = make_object("Mug", seed)
+        handle = [p for p in mug.parts if p.name.startswith("handle")]
+        cz = float(np.mean([p.pos[2] for p in handle]))
+        axis_x = next(p.pos[0] for p in mug.parts if p.name == "bottom")
+        wall_out = mug.params["radius"] + mug.params["wall"] / 2
+        x = np.linspace(axis_x + wall_out, mug.bounds()[1][0], 400)  # from the outer wall to the handle
+        probe = np.stack([x, np.zeros_like(x), np.full_like(x, cz)], axis=1)
+        clearance = union_sdf(mug.parts, probe)
+        best = probe[clearance.argmax()]
+        assert clearance.max() >= 0.009, f"seed {seed}: hole radius {clearance.max():.4f} m"
+        # a finger-sized rod (radius 9 mm) along y through that point touches nothing
+        y = np.linspace(-0.06, 0.06, 121)
+        rod = np.stack([np.full_like(y, best[0]), y, np.full_like(y, cz)], axis=1)
+        assert union_sdf(mug.parts, rod).min() >= 0.009
+        # and the hole is closed around the rod: the handle lies beyond it in +x
+        assert max(p.pos[0] for p in handle) > best[0]
+
+
+def test_standalone_scene_with_a_floor():
+    obj = make_object("Bowl", 0)
+    model = standalone_spec(obj, table=False).compile()
+    assert model.geom("floor").type == mujoco.mjtGeom.mjGEOM_PLANE
+    assert model.njnt == 1 and model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE

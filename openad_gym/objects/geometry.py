@@ -8,6 +8,7 @@ surface, a bound elsewhere); the other four are exact.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Protocol, Sequence
 
 import numpy as np
@@ -28,6 +29,19 @@ class Primitive(Protocol):
 # Rotations -------------------------------------------------------------------------------------
 def quat_to_mat(quat: Sequence[float]) -> np.ndarray:
     """3x3 rotation matrix of a MuJoCo (w, x, y, z) quaternion (normalised first)."""
+    if isinstance(quat, tuple):
+        return _cached_mat(quat)
+    return _quat_to_mat(quat)
+
+
+@lru_cache(maxsize=4096)
+def _cached_mat(quat: tuple[float, float, float, float]) -> np.ndarray:
+    mat = _quat_to_mat(quat)
+    mat.flags.writeable = False
+    return mat
+
+
+def _quat_to_mat(quat: Sequence[float]) -> np.ndarray:
     w, x, y, z = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -85,8 +99,8 @@ _EDGE_EPS = 1e-9  # closer than this to a face counts as on it (its normal is th
 
 def _box_sdf(p: np.ndarray, h: np.ndarray) -> np.ndarray:
     q = np.abs(p) - h
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-    inside = np.minimum(q.max(axis=1), 0.0)
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+    inside = np.minimum(q.max(axis=-1), 0.0)
     return outside + inside
 
 
@@ -103,9 +117,9 @@ def _box_grad(p: np.ndarray, h: np.ndarray) -> np.ndarray:
     return g
 
 
-def _cyl_sdf(p: np.ndarray, r: float, hl: float) -> np.ndarray:
-    d = np.stack([np.hypot(p[:, 0], p[:, 1]) - r, np.abs(p[:, 2]) - hl], axis=1)
-    return np.minimum(d.max(axis=1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=1)
+def _cyl_sdf(p: np.ndarray, r, hl) -> np.ndarray:
+    d = np.stack([np.hypot(p[..., 0], p[..., 1]) - r, np.abs(p[..., 2]) - hl], axis=-1)
+    return np.minimum(d.max(axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
 
 
 def _cyl_grad(p: np.ndarray, r: float, hl: float) -> np.ndarray:
@@ -124,29 +138,33 @@ def _cyl_grad(p: np.ndarray, r: float, hl: float) -> np.ndarray:
     return radial * w_r[:, None] + axial * w_z[:, None]
 
 
-def _capsule_axis_offset(p: np.ndarray, hl: float) -> np.ndarray:
+def _capsule_axis_offset(p: np.ndarray, hl) -> np.ndarray:
     c = p.copy()
-    c[:, 2] = p[:, 2] - np.clip(p[:, 2], -hl, hl)
+    c[..., 2] = p[..., 2] - np.clip(p[..., 2], -hl, hl)
     return c
 
 
 def _ellipsoid_sdf(p: np.ndarray, a: np.ndarray) -> np.ndarray:
-    k0 = np.linalg.norm(p / a, axis=1)
-    k1 = np.linalg.norm(p / (a * a), axis=1)
-    return np.where(k1 > 1e-12, k0 * (k0 - 1.0) / np.maximum(k1, 1e-12), -a.min())
+    k0 = np.linalg.norm(p / a, axis=-1)
+    k1 = np.linalg.norm(p / (a * a), axis=-1)
+    return np.where(k1 > 1e-12, k0 * (k0 - 1.0) / np.maximum(k1, 1e-12), -a.min(axis=-1))
 
 
-def local_sdf(kind: str, size: Sequence[float], p: np.ndarray) -> np.ndarray:
-    """Signed distance (negative inside) of local-frame points to a primitive at the origin."""
+def local_sdf(kind: str, size: Sequence[float] | np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Signed distance (negative inside) of local-frame points to a primitive at the origin.
+
+    ``p`` is (..., 3); ``size`` is (3,) or broadcasts against ``p`` (e.g. (k, 3) for (M, k, 3)
+    points, one size per primitive).
+    """
     s = np.asarray(size, dtype=np.float64)
     if kind == "box":
         return _box_sdf(p, s)
     if kind == "sphere":
-        return np.linalg.norm(p, axis=1) - s[0]
+        return np.linalg.norm(p, axis=-1) - s[..., 0]
     if kind == "capsule":
-        return np.linalg.norm(_capsule_axis_offset(p, s[1]), axis=1) - s[0]
+        return np.linalg.norm(_capsule_axis_offset(p, s[..., 1]), axis=-1) - s[..., 0]
     if kind == "cylinder":
-        return _cyl_sdf(p, s[0], s[1])
+        return _cyl_sdf(p, s[..., 0], s[..., 1])
     if kind == "ellipsoid":
         return _ellipsoid_sdf(p, s)
     raise ValueError(f"unknown primitive {kind!r}")
@@ -185,11 +203,27 @@ def sdf_normal(prim: Primitive, points: np.ndarray) -> np.ndarray:
     return local_grad(prim.kind, prim.size, p) @ quat_to_mat(prim.quat).T
 
 
+def sdf_matrix(parts: Sequence[Primitive], points: np.ndarray) -> np.ndarray:
+    """(N, P) signed distances of every point to every part, computed a primitive kind at a time."""
+    points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    out = np.empty((len(points), len(parts)))
+    by_kind: dict[str, list[int]] = {}
+    for j, part in enumerate(parts):
+        by_kind.setdefault(part.kind, []).append(j)
+    for kind, idx in by_kind.items():
+        rot = np.stack([quat_to_mat(parts[j].quat) for j in idx])          # (k, 3, 3)
+        pos = np.array([parts[j].pos for j in idx], dtype=np.float64)      # (k, 3)
+        size = np.array([parts[j].size for j in idx], dtype=np.float64)    # (k, 3)
+        local = np.einsum("nkj,kji->nki", points[:, None, :] - pos[None], rot)
+        out[:, idx] = local_sdf(kind, size, local)
+    return out
+
+
 def union_sdf(parts: Sequence[Primitive], points: np.ndarray) -> np.ndarray:
     """Signed distance of points to the union of parts."""
     if not parts:
         raise ValueError("union_sdf: no parts")
-    return np.min([sdf(p, points) for p in parts], axis=0)
+    return sdf_matrix(parts, points).min(axis=1)
 
 
 def surface_normals(parts: Sequence[Primitive], points: np.ndarray) -> np.ndarray:
@@ -201,8 +235,7 @@ def surface_normals(parts: Sequence[Primitive], points: np.ndarray) -> np.ndarra
     if not parts:
         raise ValueError("surface_normals: no parts")
     points = np.atleast_2d(np.asarray(points, dtype=np.float64))
-    dists = np.stack([sdf(p, points) for p in parts])
-    owner = dists.argmin(axis=0)
+    owner = sdf_matrix(parts, points).argmin(axis=1)
     normals = np.zeros_like(points)
     for i, part in enumerate(parts):
         sel = owner == i
@@ -360,13 +393,13 @@ def exposed_mask(parts: Sequence[Primitive], owner: np.ndarray, points: np.ndarr
     A point is hidden when it is more than ``tol`` inside another part. On a surface shared
     with another part (|distance| <= tol): facing opposite normals it is a buried contact face
     (dropped); facing the same way it is a duplicate, kept only for the lower-index part.
+    Only points inside a part's bounding box are tested against it.
     """
     keep = np.ones(len(points), dtype=bool)
     for j, part in enumerate(parts):
-        other = owner != j
-        if not other.any():
-            continue
-        idx = np.flatnonzero(other & keep)
+        half = primitive_half_extents(part) + 2 * tol
+        near_box = np.all(np.abs(points - np.asarray(part.pos)) <= half, axis=1)
+        idx = np.flatnonzero(near_box & (owner != j) & keep)
         if idx.size == 0:
             continue
         d = sdf(part, points[idx])
@@ -380,7 +413,7 @@ def exposed_mask(parts: Sequence[Primitive], owner: np.ndarray, points: np.ndarr
 
 
 def sample_exposed_surface(parts: Sequence[Primitive], n: int, rng: np.random.Generator,
-                           oversample: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+                           oversample: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
     """``n`` area-uniform points on the exposed surface of a union of parts, with outward normals.
 
     Points are drawn on every part in proportion to its area, those buried in another part are

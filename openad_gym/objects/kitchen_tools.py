@@ -81,7 +81,8 @@ class Scissors(ObjectGenerator):
             ring_c[2] = rt
             pts = arc_points(ring_c, (1, 0, 0), (0, 1, 0), rr + rt, rr + rt, 0.0, 2 * math.pi, 11)
             parts += capsule_chain(f"ring{k}_", pts, rt, **plastic)
-            near = ring_c + (np.array([0, 0, 0]) - ring_c) / np.linalg.norm(ring_c[:2]) * (rr + rt)
+            toward_pivot = -ring_c[:2] / np.linalg.norm(ring_c[:2])
+            near = ring_c[:2] + toward_pivot * (rr + rt)  # the ring's point closest to the pivot
             parts.append(capsule_between(f"shank{k}", (-d[0] * 0.006, -d[1] * 0.006, rt), (near[0], near[1], rt),
                                          rt, **plastic))
             tip_len = min(0.02, 0.3 * bl)
