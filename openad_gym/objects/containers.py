@@ -212,7 +212,7 @@ class Bag(ObjectGenerator):
     def build(self, p: dict[str, float]) -> tuple[tuple[Part, ...], tuple[Region, ...]]:
         w, d, h, t = p["width"], p["depth"], p["height"], p["wall"]
         x, y = w / 2, d / 2
-        mat = dict(density=FABRIC * 2, friction=1.0, rgba=(0.6, 0.4, 0.25, 1.0))
+        mat = dict(density=FABRIC, friction=1.0, rgba=(0.6, 0.4, 0.25, 1.0))
         parts = [
             box_span("front", (-x, -y, 0), (x, -y + t, h), **mat),
             box_span("back", (-x, y - t, 0), (x, y, h), **mat),

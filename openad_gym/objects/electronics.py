@@ -220,8 +220,9 @@ class Microwave(ObjectGenerator):
             box_span("bottom", (x0, y0, 0), (x1, y1, t), **shell),
             box_span("top", (x0, y0, h - t), (x1, y1, h), **shell),
             box_span("left", (x0, y0, 0), (x0 + t, y1, h), **shell),
+            box_span("right", (x1 - t, y0, 0), (x1, y1, h), **shell),
             box_span("back", (x0, y1 - t, 0), (x1, y1, h), **shell),
-            box_span("panel", (xp, y0, 0), (x1, y1, h), density=300.0, friction=0.8, rgba=(0.3, 0.3, 0.32, 1.0)),
+            box_span("panel", (xp, y0, t), (x1 - t, y1 - t, h - t), density=300.0, friction=0.8, rgba=(0.3, 0.3, 0.32, 1.0)),
         ]
         for i, bz in enumerate((0.65, 0.5, 0.35)):
             parts.append(cylinder(f"knob{i}", ((xp + x1) / 2, y0 - 0.006, bz * h), 0.012, 0.006, axis=FRONT,

@@ -25,7 +25,7 @@ class Hat(ObjectGenerator):
         r, h, t, seg = p["crown_radius"], p["crown_height"], p["thickness"], int(p["segments"])
         r_top = r * p["crown_taper"]
         bw = p["brim_width"]
-        mat = dict(density=FABRIC * 2, friction=1.0, rgba=(0.45, 0.3, 0.2, 1.0))
+        mat = dict(density=FABRIC, friction=1.0, rgba=(0.45, 0.3, 0.2, 1.0))
         parts = frustum_ring("brim", r, t / 2, r + bw, t / 2, t, seg, **mat)
         parts += frustum_ring("crown", r, t / 2, r_top, h - t / 2, t, seg, overlap=t / 2, **mat)
         parts.append(cylinder("top", (0, 0, h - t / 2), r_top + t / 2, t / 2, **mat))
