@@ -73,6 +73,8 @@ def test_load_split_filters_categories(toy):
     assert len(full) == 6 and set(full.categories) == {"Mug", "Knife", "Chair"}
     part = load_split(toy, "test", "partial_view")
     assert len(part) == 12
+    both = load_split(toy, "test", "both")
+    assert len(both) == 18 and both.names[0] == full.names[0] and "/" in both.names[-1]
     mugs = load_split(toy, "test", "full_shape", categories=["mug"])
     assert set(mugs.categories) == {"Mug"}
     rest = load_split(toy, "test", "full_shape", exclude=["Mug"])

@@ -113,3 +113,12 @@ def test_unknown_backbone():
     with pytest.raises(ValueError, match="unknown backbone 'resnet'"):
         build_backbone("resnet")
     assert set(BACKBONES) == {"fast", "pointnet2", "dgcnn"}
+
+
+def test_fast_centres_scale_with_input_size():
+    net = build_backbone("fast", 1024)
+    assert net.cfg.npoints == (256, 64)
+    assert net(_cloud(1024)).shape == (1, net.out_channels, 1024)
+    assert build_backbone("pointnet2", 1024).cfg.npoints == (512, 128)
+    with pytest.raises(ValueError, match="npoints >= 64"):
+        build_backbone("fast", 32)

@@ -101,3 +101,9 @@ def test_missing_weights_name_the_cache_entry(tmp_path, monkeypatch):
 def test_env_var_folder_is_used(tiny_bert, monkeypatch):
     monkeypatch.setenv(text.ENV_VARS["bert"], str(tiny_bert))
     assert resolve_folder("bert") == tiny_bert
+
+
+def test_underscores_read_as_spaces(tiny_bert):
+    enc = load_text_encoder("bert", tiny_bert)
+    assert text.natural_text("wrap_grasp") == "wrap grasp" and text.natural_text("  take  a seat ") == "take a seat"
+    assert torch.allclose(enc.encode(["take_a_seat"]), enc.encode(["take a seat"]))

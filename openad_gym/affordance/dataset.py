@@ -15,7 +15,8 @@ import numpy as np
 from openad_gym.data.formats import OpenADDataset
 from openad_gym.vocabulary import NUM_CLASSES, TRAIN_LABELS
 
-TASKS: tuple[str, ...] = ("full_shape", "partial_view")
+TASKS: tuple[str, ...] = ("full_shape", "partial_view", "both")
+"""``both``: the full shapes and the partial views of a split together."""
 
 
 @dataclass
@@ -53,6 +54,10 @@ def load_split(data: str | Path, split: str, task: str = "full_shape",
     """
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; use one of {', '.join(TASKS)}")
+    if task == "both":
+        full = load_split(data, split, "full_shape", categories, exclude)
+        part = load_split(data, split, "partial_view", categories, exclude)
+        return Split(*(getattr(full, f) + getattr(part, f) for f in ("coords", "labels", "soft", "categories", "names")))
     ds = OpenADDataset(data, split, partial=(task == "partial_view"), normalize=True)
     if tuple(ds.label_names) != TRAIN_LABELS:
         raise ValueError(f"{data}: label names {ds.label_names} are not the 19 OpenAD classes")

@@ -70,7 +70,7 @@ class OpenADModel(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        self.backbone = build_backbone(cfg.backbone)
+        self.backbone = build_backbone(cfg.backbone, cfg.npoints)
         c = self.backbone.out_channels
         if cfg.head == "linear":
             self.classifier = nn.Conv1d(c, cfg.num_classes, 1)
