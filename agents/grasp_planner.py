@@ -113,20 +113,36 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
     return best
 
 
-def plan_touch(points: np.ndarray, scores: np.ndarray, radius: float = 0.015, rise: float = 0.01) -> np.ndarray:
-    """A region point with no object point above it (within ``radius``), best score first."""
+def plan_touch(points: np.ndarray, scores: np.ndarray, normals: np.ndarray | None = None,
+               max_candidates: int = 64, radius: float = 0.015, reach: float = 0.10,
+               seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A region point to touch and the direction to come from (its outward normal).
+
+    Best first: nothing of the object in the way along the normal (a ``radius`` cylinder out to
+    ``reach``), a normal that does not face down (the tool comes from above or the side), a high
+    score, close to the region's centroid. Without normals every point is approached from above.
+    """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
-    order = np.argsort(-scores)
-    region = [i for i in order if scores[i] >= 0.5] or list(order[:16])
-    region_pts = points[region]
-    centroid = region_pts.mean(axis=0)
-    best, best_key = region[0], None
+    up = np.array([0.0, 0.0, 1.0])
+    normals = np.tile(up, (len(points), 1)) if normals is None else np.asarray(normals, dtype=float)
+    region = np.flatnonzero(scores >= 0.5)
+    if len(region) < 3:
+        region = np.argsort(-scores)[: max(3, min(16, len(scores)))]
+    centroid = np.average(points[region], axis=0, weights=np.maximum(scores[region], 1e-6))
+    rng = np.random.default_rng(seed)
+    if len(region) > max_candidates:
+        region = rng.choice(region, max_candidates, replace=False)
+    best_key, best = None, (points[region[0]], up)
     for i in region:
-        p = points[i]
-        near = np.linalg.norm(points[:, :2] - p[:2], axis=1) < radius
-        clear = not np.any(points[near, 2] > p[2] + rise)
-        key = (clear, p[2] > centroid[2] - 0.02, -np.linalg.norm(p - centroid))
+        p, n = points[i], normals[i] / (np.linalg.norm(normals[i]) or 1.0)
+        if n[2] < -0.3:  # facing down: come from the side instead
+            n = np.array([n[0], n[1], 0.0]) / (np.linalg.norm(n[:2]) or 1.0)
+        rel = points - p
+        along = rel @ n
+        perp = np.linalg.norm(rel - np.outer(along, n), axis=1)
+        clear = not np.any((along > 0.008) & (along < reach) & (perp < radius))
+        key = (clear, n[2] > -0.3, round(float(scores[i]), 1), -float(np.linalg.norm(p - centroid)))
         if best_key is None or key > best_key:
-            best, best_key = i, key
-    return points[best]
+            best_key, best = key, (p, n)
+    return best

@@ -6,8 +6,8 @@ the same cloud the observation is built from), moved to the world frame with the
 Where an env offers no cloud, it falls back to the observation's region summary (centroid and
 top-K points in the gripper frame). Then:
 
-- **Touch**: the highest-scored region point with nothing above it (:func:`plan_touch`); come
-  above it, then straight down until the env reports contact in the region.
+- **Touch**: a region point with a clear way in along its normal (:func:`plan_touch`); come to a
+  point out along the normal, then in until the env reports contact in the region.
 - **Grasp**: a top-down grasp on the region (:func:`plan_grasp`: centre, yaw, height); come above
   it with the gripper open, turning to the yaw when the action has a yaw entry
   (``control_mode="pd_ee_delta_pos_yaw"``), descend, close, lift.
@@ -34,9 +34,10 @@ class ScriptedConfig:
 
     max_step: float = 0.02          # tool motion of a unit action (read from the env when it says)
     max_yaw_step: float = 0.15      # rad of a unit yaw action (read from the env when it says)
+    target_clip: float = 0.04       # the env keeps its commanded target this close to the tool
     approach_height: float = 0.08   # come this far above the target first
     lift_height: float = 0.15       # Grasp: lift this far
-    lift_speed: float = 0.5         # Grasp: fraction of max_step while lifting
+    lift_speed: float = 0.25        # Grasp: fraction of max_step while lifting
     close_steps: int = 10           # Grasp: steps with the gripper closing before lifting
     reach_tol: float = 0.008        # a waypoint counts as reached within this distance
     yaw_tol: float = 0.08           # rad
@@ -82,18 +83,22 @@ def pick_target(obs: dict[str, np.ndarray]) -> np.ndarray:
     return cand[np.argmin(np.linalg.norm(cand - centroid, axis=1))]
 
 
-def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, float] | None:
+def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
     """The env's perceived cloud in the observation's world frame (table-centred), its goal
-    scores and the table height there; ``None`` when the env does not expose one."""
+    scores, its normals and the table height there; ``None`` when the env exposes no cloud
+    (or the camera saw almost nothing of the object)."""
     u = env.unwrapped
     view = getattr(u, "view", None)
     if view is None or not hasattr(u, "object_pose"):
         return None
     pos, mat = u.object_pose()
     origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+    if len(np.unique(np.asarray(view.points).round(3), axis=0)) < 12:
+        return None
     world = np.asarray(view.points) @ np.asarray(mat).T + pos - origin
+    normals = np.asarray(view.normals) @ np.asarray(mat).T
     table_z = float(getattr(getattr(u, "scene_cfg", None), "table_top_z", 0.0)) - origin[2]
-    return world, np.asarray(view.scores, dtype=float), table_z
+    return world, np.asarray(view.scores, dtype=float), normals, table_z
 
 
 class ScriptedPolicy:
@@ -109,6 +114,7 @@ class ScriptedPolicy:
         self.yaw_dims = 0
         self.target: np.ndarray | None = None   # world (table-centred) target, None: from obs
         self.target_yaw: float | None = None
+        self.approach_dir = np.array([0.0, 0.0, 1.0])
         self._history: list[np.ndarray] = []
         self._lift_z = 0.0
 
@@ -117,18 +123,21 @@ class ScriptedPolicy:
         shape = env.action_space.shape or (4,)
         self.yaw_dims = max(0, shape[0] - 4)
         env_cfg = getattr(env.unwrapped, "cfg", None)
-        for name, attr in (("max_step", "max_delta"), ("max_yaw_step", "max_yaw_delta")):
+        for name, attr in (("max_step", "max_delta"), ("max_yaw_step", "max_yaw_delta"),
+                           ("target_clip", "target_clip")):
             value = getattr(env_cfg, attr, None)
             if isinstance(value, (int, float)) and value > 0:
                 setattr(self.cfg, name, float(value))
         self.phase, self.steps_in_phase, self._history = "approach", 0, []
         self.target, self.target_yaw = None, None
+        self.approach_dir = np.array([0.0, 0.0, 1.0])
+        self._command = np.asarray(obs["tcp_pos"], dtype=float).copy()
         cloud = perceived_cloud(env)
         if cloud is None:
             return
-        points, scores, table_z = cloud
+        points, scores, normals, table_z = cloud
         if self.task == "touch":
-            self.target = plan_touch(points, scores)
+            self.target, self.approach_dir = plan_touch(points, scores, normals)
         else:
             now = _yaw(obs)
             yaws = now + np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False) if self.yaw_dims else np.array([now])
@@ -145,7 +154,7 @@ class ScriptedPolicy:
             goal, grip = self._touch(tcp, target)
         else:
             goal, grip = self._grasp(obs, tcp, target)
-        return self._action(goal - tcp, grip, obs)
+        return self._action(goal, tcp, grip, obs)
 
     # Phases -------------------------------------------------------------------------------------
     def _advance(self, phase: str) -> None:
@@ -162,14 +171,15 @@ class ScriptedPolicy:
         return len(self._history) > n and float(np.linalg.norm(self._history[-1] - self._history[-1 - n])) < 0.002
 
     def _touch(self, tcp: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
-        up = np.array([0.0, 0.0, 1.0])
+        n = self.approach_dir
         if self.phase == "approach":
-            goal = target + self.cfg.approach_height * up
+            goal = target + self.cfg.approach_height * n
             if self._reached(tcp, goal):
                 self._advance("press")
             return goal, self.cfg.gripper_close
-        # pad tips sit 1.75 cm below the tool centre: aim them 1 cm into the surface
-        return target + (0.0175 - 0.01) * up, self.cfg.gripper_close
+        # aim 1 cm into the surface; from above, the pad tips sit 1.75 cm below the tool centre
+        return target - 0.01 * n + 0.0175 * max(float(n[2]), 0.0) * np.array([0.0, 0.0, 1.0]), \
+            self.cfg.gripper_close
 
     def _grasp(self, obs: dict[str, np.ndarray], tcp: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
         c = self.cfg
@@ -195,9 +205,16 @@ class ScriptedPolicy:
         return np.array([tcp[0], tcp[1], self._lift_z]), c.gripper_close
 
     # Action -------------------------------------------------------------------------------------
-    def _action(self, delta_world: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last."""
-        move = np.clip(delta_world / self.cfg.max_step, -1.0, 1.0)
+    def _action(self, goal: np.ndarray, tcp: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last.
+
+        The env moves a commanded target by each action (kept within ``target_clip`` of the
+        tool), so the policy mirrors that target and steers it, not the measured tool, to the
+        goal: steering the tool itself would wind the target up and make the arm oscillate.
+        """
+        move = np.clip((goal - self._command) / self.cfg.max_step, -1.0, 1.0)
+        clip = self.cfg.target_clip
+        self._command = np.clip(self._command + self.cfg.max_step * move, tcp - clip, tcp + clip)
         yaw: list[float] = []
         if self.yaw_dims:
             rate = 0.0
