@@ -26,6 +26,8 @@ class GroundTruthRegion:
     points: np.ndarray  # (M, 3)
     normals: np.ndarray  # (M, 3)
     scores: np.ndarray  # (M,)
+    outside: np.ndarray  # (L, 3) usable surface points outside the region (for its borders)
+    outside_normals: np.ndarray  # (L, 3)
 
     @classmethod
     def build(cls, obj: ObjectInstance, affordance: str, rng: np.random.Generator,
@@ -41,7 +43,21 @@ class GroundTruthRegion:
             order = np.argsort(-np.where(usable, scores, -1.0))
             keep = np.zeros(len(pts), dtype=bool)
             keep[order[:8]] = True
-        return cls(points=pts[keep], normals=nrm[keep], scores=scores[keep])
+        return cls(points=pts[keep], normals=nrm[keep], scores=scores[keep], outside=pts[usable & ~keep],
+                   outside_normals=nrm[usable & ~keep])
+
+    def interior_depth(self, cap: float = 0.05) -> np.ndarray:
+        """(M,) distance from each region point to the region's border, capped at ``cap``.
+
+        The border is the nearest outside point on the same side of the surface (normals less
+        than ~70 degrees apart), so the far side of a thin wall does not count as a border.
+        """
+        if len(self.outside) == 0:
+            return np.full(len(self.points), cap)
+        d2 = ((self.points[:, None, :] - self.outside[None, :, :]) ** 2).sum(-1)
+        same_side = self.normals @ self.outside_normals.T > 0.3
+        d2 = np.where(same_side, d2, np.inf)
+        return np.minimum(np.sqrt(d2.min(axis=1)), cap)
 
     def distance(self, point_obj: np.ndarray) -> float:
         """Distance (m) from an object-frame point to the nearest region point."""

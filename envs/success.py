@@ -33,6 +33,7 @@ class Contacts:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     finger: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pad: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # the finger geom is a pad
 
     @property
     def count(self) -> int:
@@ -50,6 +51,7 @@ class Contacts:
             "in_region": int(self.in_region().sum()),
             "max_score": float(self.scores.max()) if self.count else 0.0,
             "fingers": sorted(int(f) for f in set(self.finger.tolist())) if n_fingers else [],
+            "pads": sorted(int(f) for f in set(self.finger[self.pad].tolist())) if n_fingers else [],
             "points": self.points.round(5).tolist(),
             "scores": self.scores.round(4).tolist(),
         }
@@ -68,12 +70,13 @@ def object_to_world(points: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray
 class ContactReader:
     """Reads finger-object contacts from ``MjData`` and scores them for one affordance.
 
-    ``finger_geoms`` is a list of geom-id groups, one per finger (pad); ``object_geoms`` the
-    object's geom ids; ``object_body`` the body whose frame is the object frame.
+    ``finger_geoms`` is a list of geom-id groups, one per finger; ``pad_geoms`` the pad geom of
+    each finger (the grasping surfaces); ``object_geoms`` the object's geom ids; ``object_body``
+    the body whose frame is the object frame.
     """
 
     def __init__(self, model: mujoco.MjModel, finger_geoms: list[list[int]], object_geoms: list[int],
-                 object_body: int) -> None:
+                 object_body: int, pad_geoms: list[int] | None = None) -> None:
         self.model = model
         self.object_body = object_body
         self._finger_of = np.full(model.ngeom, -1, dtype=np.int64)
@@ -82,6 +85,9 @@ class ContactReader:
         self._is_object = np.zeros(model.ngeom, dtype=bool)
         self._is_object[np.asarray(object_geoms, dtype=np.int64)] = True
         self.n_fingers = len(finger_geoms)
+        self._is_pad = np.zeros(model.ngeom, dtype=bool)
+        if pad_geoms is not None:
+            self._is_pad[np.asarray(pad_geoms, dtype=np.int64)] = True
 
     def read(self, data: mujoco.MjData, obj: ObjectInstance, affordance: str) -> Contacts:
         """The current finger-object contacts with their ground-truth scores for ``affordance``."""
@@ -97,16 +103,29 @@ class ContactReader:
         if not hit.any():
             return Contacts()
         finger = np.where(f1 >= 0, f1, f2)[hit]
-        points = np.array(data.contact.pos[:n][hit])
-        scores = score_points(points, data, self.object_body, obj, affordance)
-        return Contacts(points=points, finger=finger, scores=scores)
+        finger_geom = np.where(f1 >= 0, g1, g2)[hit]
+        # The object's own surface point and outward normal at each contact: MuJoCo's contact
+        # normal points from geom1 to geom2 and ``pos`` lies midway between the two surfaces.
+        normal = np.array(data.contact.frame[:n][hit, :3])
+        dist = np.array(data.contact.dist[:n][hit])
+        obj_is_first = o1[hit]
+        sign = np.where(obj_is_first, 1.0, -1.0)[:, None]
+        points = np.array(data.contact.pos[:n][hit]) - sign * (dist[:, None] / 2.0) * normal
+        outward = sign * normal
+        scores = score_points(points, data, self.object_body, obj, affordance, normals_world=outward)
+        return Contacts(points=points, finger=finger, scores=scores, pad=self._is_pad[finger_geom])
 
 
 def score_points(points_world: np.ndarray, data: mujoco.MjData, object_body: int, obj: ObjectInstance,
-                 affordance: str) -> np.ndarray:
-    """Ground-truth score of ``affordance`` at world points on the object's surface."""
-    local = world_to_object(points_world, data.xpos[object_body], data.xmat[object_body].reshape(3, 3))
-    normals = obj.normals_at(local)
+                 affordance: str, normals_world: np.ndarray | None = None) -> np.ndarray:
+    """Ground-truth score of ``affordance`` at world points on the object's surface.
+
+    ``normals_world``: the outward surface normals there (e.g. contact normals); by default the
+    object's analytic normals at the points.
+    """
+    mat = data.xmat[object_body].reshape(3, 3)
+    local = world_to_object(points_world, data.xpos[object_body], mat)
+    normals = obj.normals_at(local) if normals_world is None else normals_world @ mat
     return obj.soft_labels(local, normals)[:, AFFORDANCES.index(affordance)]
 
 
@@ -115,17 +134,22 @@ def touch_success(contacts: Contacts) -> bool:
     return bool(contacts.count and contacts.in_region().any())
 
 
-def pads_in_region(contacts: Contacts, n_pads: int = 2) -> bool:
-    """Every pad touches the object, and each pad has a contact in the goal region."""
+def pads_in_region_count(contacts: Contacts, n_pads: int = 2) -> int:
+    """How many pads have a pad contact with the object in the goal region."""
     if contacts.count == 0:
-        return False
-    good = contacts.in_region()
-    return all(bool(good[contacts.finger == k].any()) for k in range(n_pads))
+        return 0
+    good = contacts.in_region() & contacts.pad
+    return sum(bool(good[contacts.finger == k].any()) for k in range(n_pads))
+
+
+def pads_in_region(contacts: Contacts, n_pads: int = 2) -> bool:
+    """Both pads touch the object, each with a contact in the goal region."""
+    return pads_in_region_count(contacts, n_pads) == n_pads
 
 
 def both_pads_touch(contacts: Contacts, n_pads: int = 2) -> bool:
-    """Every pad touches the object (anywhere)."""
-    return contacts.count > 0 and all(bool((contacts.finger == k).any()) for k in range(n_pads))
+    """Both pads touch the object (anywhere)."""
+    return contacts.count > 0 and all(bool((contacts.pad & (contacts.finger == k)).any()) for k in range(n_pads))
 
 
 @dataclass

@@ -1,0 +1,41 @@
+"""OpenADTouch-v0: bring the fingertips into contact with the region the text goal names.
+
+Success: a finger contact point on the object whose ground-truth score for the goal's affordance
+is at least 0.5 (the object library's labelling function decides). Dense reward: minus the
+fingertip distance to the ground-truth region, a push penalty, +10 on success (envs/rewards.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from openad_gym.envs.base import OpenADBaseEnv
+from openad_gym.envs.rewards import TouchTerms, touch_reward
+from openad_gym.envs.success import Contacts, touch_success, world_to_object
+
+
+class OpenADTouchEnv(OpenADBaseEnv):
+    """Touch the goal region (see the module doc; keywords: :class:`~openad_gym.envs.base.EnvConfig`)."""
+
+    def _reset_task(self) -> None:
+        self._terms: TouchTerms | None = None
+
+    def fingertip_distance(self) -> float:
+        """Distance (m) from the nearer fingertip to the ground-truth goal region."""
+        pos, mat = self._object_pose()
+        tips = world_to_object(self.fingertips(), pos, mat)
+        truth = self.episode.truth
+        return min(truth.distance(tips[0]), truth.distance(tips[1]))
+
+    def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
+        success = touch_success(contacts)
+        pos, _ = self._object_pose()
+        shift = float(np.linalg.norm(pos[:2] - self.episode.rest_pos[:2]))
+        self._terms = TouchTerms(distance=self.fingertip_distance(), displacement=shift, success=success)
+        return success, touch_reward(self.cfg.reward_mode, self._terms)
+
+    def _task_info(self) -> dict:
+        t = self._terms
+        if t is None:
+            return {"distance": self.fingertip_distance()}
+        return {"distance": t.distance, "object_shift": t.displacement}

@@ -1,0 +1,63 @@
+"""A zoomed view of the object from the scene camera's own position, for perception at reset.
+
+At RL image sizes the object covers a hundred-odd pixels of the full depth image, far fewer than
+the 2048 points the detector expects. A real D435 streams 848 x 480, so the object would cover
+thousands. Casting the full frame at that size costs tens of milliseconds; instead the camera is
+turned toward the object's bounding sphere and its field of view narrowed to fit it, from the
+**same optical centre**. The visible surface (the partial view) is therefore exactly the one the
+full-resolution camera sees; only the pixels are spent on the object. The camera's pose and
+field of view are restored afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from openad_gym.objects.base import ObjectInstance
+from openad_gym.perception.camera import DepthFrame, RayCastDepthCamera
+
+FILL_MARGIN = 1.08  # field of view this much wider than the bounding sphere
+
+
+def look_mat(cam_pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """World rotation (columns x, y, z) of a MuJoCo camera at ``cam_pos`` looking at ``target``."""
+    z = cam_pos - target
+    z = z / np.linalg.norm(z)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.array([1.0, 0.0, 0.0])
+    x = x / np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, obj_pos: np.ndarray,
+                   obj_mat: np.ndarray, obj: ObjectInstance, resolution: int) -> DepthFrame:
+    """A ``resolution`` x ``resolution`` ray-cast depth frame aimed at the object (see module doc)."""
+    lo, hi = (np.asarray(b, dtype=float) for b in obj.bounds())
+    centre = obj_pos + obj_mat @ ((lo + hi) / 2.0)
+    radius = float(np.linalg.norm(hi - lo) / 2.0)
+    cam_pos = np.array(data.cam_xpos[camera_id])
+    dist = float(np.linalg.norm(centre - cam_pos))
+    if dist <= radius * 1.05:
+        raise ValueError(f"the camera at {cam_pos} is inside the object's bounding sphere (r = {radius:.3f} m)")
+    fovy = math.degrees(2.0 * math.asin(radius / dist)) * FILL_MARGIN
+    body = model.cam_bodyid[camera_id]
+    body_mat = data.xmat[body].reshape(3, 3)
+    local = body_mat.T @ look_mat(cam_pos, centre)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, local.ravel())
+    saved_quat, saved_fovy = model.cam_quat[camera_id].copy(), float(model.cam_fovy[camera_id])
+    try:
+        model.cam_quat[camera_id] = quat
+        model.cam_fovy[camera_id] = min(fovy, 170.0)
+        mujoco.mj_camlight(model, data)
+        camera = RayCastDepthCamera(model, camera_id, resolution, resolution)
+        frame = camera.capture(data)
+    finally:
+        model.cam_quat[camera_id] = saved_quat
+        model.cam_fovy[camera_id] = saved_fovy
+        mujoco.mj_camlight(model, data)
+    return frame
