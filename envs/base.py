@@ -221,6 +221,7 @@ class OpenADBaseEnv(gymnasium.Env):
                                      self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
         self._steps = 0
         self._n_perceptions = 0
+        self._bad_qacc = int(self.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
         self._perceive()
         self._reset_task()
         contacts = self._reader.read(self.scene.data, obj, goal.affordance)
@@ -366,6 +367,10 @@ class OpenADBaseEnv(gymnasium.Env):
 
     def _check_failure(self) -> str | None:
         d = self.scene.data
+        warnings = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        if warnings > self._bad_qacc:  # MuJoCo found NaN / huge accelerations (and reset the state)
+            self._bad_qacc = warnings
+            return "unstable_simulation"
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))) or np.abs(d.qvel).max() > 1e3:
             return "unstable_simulation"
         pos, _ = self._object_pose()

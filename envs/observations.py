@@ -14,7 +14,8 @@ axes, origin at the tool centre), which is what a policy needs to move toward a 
 - ``region_centroid`` (3,): score-weighted centroid of the predicted goal region.
 - ``region_extent`` (3,): standard deviation of the region's points along the gripper axes.
 - ``region_normal`` (3,): unit outward normal estimate of the region (toward the camera side).
-- ``region_points`` (K, 3): the K best-scored region points; ``region_scores`` (K,) their scores.
+- ``region_points`` (3K,): the K best-scored region points, flattened x0 y0 z0 x1 ...;
+  ``region_scores`` (K,) their scores.
 - ``region_size`` (1,): fraction of the object's cloud in the predicted region (0: nothing found).
 - ``object_pos`` (3,): the object's bounding-box centre.
 - ``goal_embedding`` (D,): the goal phrase's text embedding (only with ``goal_embedding=True``).
@@ -35,7 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 OBS_MODES = ("state", "depth", "pointcloud")
-BIG = np.float32(np.inf)
+BIG = np.float32(10.0)  # bound of the metric entries (m, m/s): far beyond any reachable value
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,7 @@ def observation_space(cfg: ObservationConfig) -> spaces.Dict:
         "region_centroid": _box(3),
         "region_extent": _box(3, low=0.0),
         "region_normal": _box(3, low=-1.0, high=1.0),
-        "region_points": _box(cfg.top_k, 3),
+        "region_points": _box(3 * cfg.top_k),
         "region_scores": _box(cfg.top_k, low=0.0, high=1.0),
         "region_size": _box(1, low=0.0, high=1.0),
         "object_pos": _box(3),
@@ -173,13 +174,15 @@ class ObservationBuilder:
             "region_centroid": centroid.astype(np.float32),
             "region_extent": extent.astype(np.float32),
             "region_normal": np.clip(rot @ region.normal, -1.0, 1.0).astype(np.float32),
-            "region_points": (region.top_points @ rot.T + off).astype(np.float32),
+            "region_points": (region.top_points @ rot.T + off).astype(np.float32).ravel(),
             "region_scores": np.clip(region.top_scores, 0.0, 1.0).astype(np.float32),
             "region_size": np.array([region.size], dtype=np.float32),
             "object_pos": (rot @ centre_local + off).astype(np.float32),
         }
+        for key in ("tcp_pos", "tcp_vel", "region_centroid", "region_extent", "region_points", "object_pos"):
+            np.clip(obs[key], -BIG, BIG, out=obs[key])
         if self.cfg.goal_embedding_dim:
-            obs["goal_embedding"] = np.asarray(goal_embedding, dtype=np.float32)
+            obs["goal_embedding"] = np.clip(np.asarray(goal_embedding, dtype=np.float32), -BIG, BIG)
         return obs
 
     def pointcloud(self, proprio: Proprio, points_obj: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray,
@@ -189,7 +192,7 @@ class ObservationBuilder:
         rot = rt.T @ obj_mat
         off = rt.T @ (obj_pos - proprio.tcp_pos)
         return {
-            "points": (points_obj @ rot.T + off).astype(np.float32),
+            "points": np.clip((points_obj @ rot.T + off).astype(np.float32), -BIG, BIG),
             "point_scores": np.clip(scores, 0.0, 1.0).astype(np.float32),
         }
 

@@ -37,5 +37,5 @@ class OpenADTouchEnv(OpenADBaseEnv):
     def _task_info(self) -> dict:
         t = self._terms
         if t is None:
-            return {"distance": self.fingertip_distance()}
+            return {"distance": self.fingertip_distance(), "object_shift": 0.0}
         return {"distance": t.distance, "object_shift": t.displacement}
