@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from openad_gym.data.formats import OpenADDataset
+from openad_gym.data.formats import OpenADDataset, data_file, read_openad
 from openad_gym.vocabulary import NUM_CLASSES, TRAIN_LABELS
 
 TASKS: tuple[str, ...] = ("full_shape", "partial_view", "both")
@@ -47,28 +47,38 @@ def _category_key(name: str) -> str:
 
 def load_split(data: str | Path, split: str, task: str = "full_shape",
                categories: list[str] | tuple[str, ...] | None = None,
-               exclude: list[str] | tuple[str, ...] | None = None) -> Split:
+               exclude: list[str] | tuple[str, ...] | None = None, soft: bool = True) -> Split:
     """Clouds of ``split`` ('train' | 'val' | 'test') for ``task`` ('full_shape' | 'partial_view').
 
     ``categories`` keeps only those, ``exclude`` drops those (names compared case-insensitively).
+    ``soft=False`` skips the soft labels of a built data set (training needs only the hard ones,
+    and the soft files are four times larger).
     """
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; use one of {', '.join(TASKS)}")
     if task == "both":
-        full = load_split(data, split, "full_shape", categories, exclude)
-        part = load_split(data, split, "partial_view", categories, exclude)
+        full = load_split(data, split, "full_shape", categories, exclude, soft)
+        part = load_split(data, split, "partial_view", categories, exclude, soft)
         return Split(*(getattr(full, f) + getattr(part, f) for f in ("coords", "labels", "soft", "categories", "names")))
-    ds = OpenADDataset(data, split, partial=(task == "partial_view"), normalize=True)
-    if tuple(ds.label_names) != TRAIN_LABELS:
-        raise ValueError(f"{data}: label names {ds.label_names} are not the 19 OpenAD classes")
+    partial = task == "partial_view"
+    hard_file = Path(data) / "openad" / data_file("openad", split, partial)
+    if not soft and hard_file.is_file():
+        samples = read_openad(hard_file, partial, normalize=True)
+        label_names = samples[0].label_names if samples else TRAIN_LABELS
+        found = sorted({s.category for s in samples})
+    else:
+        ds = OpenADDataset(data, split, partial=partial, normalize=True)
+        samples, label_names, found = ds.samples, ds.label_names, ds.categories
+    if tuple(label_names) != TRAIN_LABELS:
+        raise ValueError(f"{data}: label names {label_names} are not the 19 OpenAD classes")
     keep = {_category_key(c) for c in categories} if categories else None
     drop = {_category_key(c) for c in exclude} if exclude else set()
-    known = {_category_key(c) for c in ds.categories}
+    known = {_category_key(c) for c in found}
     for c in (keep or set()) | drop:
         if c not in known:
-            raise ValueError(f"category {c!r} is not in {data} {split}; it has {', '.join(ds.categories)}")
+            raise ValueError(f"category {c!r} is not in {data} {split}; it has {', '.join(found)}")
     out = Split([], [], [], [], [])
-    for s in ds.samples:
+    for s in samples:
         key = _category_key(s.category)
         if (keep is not None and key not in keep) or key in drop:
             continue

@@ -126,7 +126,7 @@ def write_tiny_text_model(folder: str | Path, kind: str = "bert", seed: int = 0,
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if words is None:
-        words = tuple(dict.fromkeys(w for label in TRAIN_LABELS + SYNONYM_LABELS for w in label.split()))
+        words = tuple(dict.fromkeys(w for label in TRAIN_LABELS + SYNONYM_LABELS for w in label.replace("_", " ").split()))
     vocab = {w: i for i, w in enumerate(["[PAD]", "[UNK]", "[BOS]", "[EOS]", *words])}
     tok = Tokenizer(models.WordLevel(vocab, unk_token="[UNK]"))
     tok.pre_tokenizer = pre_tokenizers.Whitespace()

@@ -177,8 +177,9 @@ def train(cfg: TrainConfig) -> dict:
     if main:
         out.mkdir(parents=True, exist_ok=True)
 
-    train_split = load_split(cfg.data, "train", cfg.task, exclude=cfg.exclude_categories)
-    val_split = load_split(cfg.data, cfg.val_split, cfg.task, exclude=cfg.exclude_categories) if main else None
+    train_split = load_split(cfg.data, "train", cfg.task, exclude=cfg.exclude_categories, soft=False)
+    val_split = load_split(cfg.data, cfg.val_split, cfg.task, exclude=cfg.exclude_categories, soft=False) \
+        if main else None
     counts = train_split.class_counts()
 
     mcfg = cfg.model_config()
