@@ -1,8 +1,8 @@
 """The ground-truth goal region of the episode's object, for dense rewards and scripted policies.
 
 Surface points sampled on the object (object frame), scored by the one labelling function; the
-ones at or above the region threshold make the region. Points on the object's underside (resting
-on the table, out of the gripper's reach) are left out. The policy never sees this.
+ones at or above the region threshold make the region. Points of the faces resting on the table
+(low and facing down, out of the gripper's reach) are left out. The policy never sees this.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ class GroundTruthRegion:
             raise ValueError(f"{obj.category} has no affordance {affordance!r}; it has {obj.affordances}")
         pts, nrm = obj.sample_surface(n_samples, rng)
         scores = obj.soft_labels(pts, nrm)[:, AFFORDANCES.index(affordance)]
-        usable = pts[:, 2] > UNDERSIDE_Z
+        usable = (pts[:, 2] > UNDERSIDE_Z) | (nrm[:, 2] > -0.5)  # not the face resting on the table
         keep = usable & (scores >= REGION_THRESHOLD)
         if keep.sum() < 4:  # a sliver of a region: fall back to its best usable points
             order = np.argsort(-np.where(usable, scores, -1.0))

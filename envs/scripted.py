@@ -19,7 +19,7 @@ import numpy as np
 from openad_gym.control.robot import GRIPPER_GEOMS, MAX_OPENING
 from openad_gym.envs.base import OpenADBaseEnv
 from openad_gym.envs.success import world_to_object
-from openad_gym.objects.geometry import union_sdf
+from openad_gym.objects.geometry import parts_bounds, union_sdf
 
 SAFE_CLEARANCE = 0.05  # m above the object's top for moves across it
 STANDOFF = 0.02  # m off the surface (along the normal) before pressing in
@@ -105,12 +105,31 @@ class GripperVolume:
     def free(self, cfg: str, tip: np.ndarray, rise: float, parts, obj_pos: np.ndarray, obj_mat: np.ndarray,
              spacing: float = 0.004) -> bool:
         """True when the gripper (in ``cfg``) clears the object with its tip at ``tip`` and all the
-        way up ``rise`` metres above it (the vertical approach), checked on the boxes' surfaces."""
-        pts = []
+        way up ``rise`` metres above it (the vertical approach), checked on the boxes' surfaces.
+
+        Only the parts whose bounding boxes come near a gripper box are evaluated.
+        """
+        bounds = self._part_bounds(parts)
         for lo, hi in self.boxes[cfg]:
-            pts.append(_box_surface(tip + lo, tip + hi + np.array([0.0, 0.0, rise]), spacing))
-        pts = np.concatenate(pts)
-        return bool(union_sdf(parts, world_to_object(pts, obj_pos, obj_mat)).min() > FREE_MARGIN)
+            lo_w, hi_w = tip + lo, tip + hi + np.array([0.0, 0.0, rise])
+            corners = np.array([[x, y, z] for x in (lo_w[0], hi_w[0]) for y in (lo_w[1], hi_w[1])
+                                for z in (lo_w[2], hi_w[2])])
+            local = world_to_object(corners, obj_pos, obj_mat)
+            qlo, qhi = local.min(axis=0) - FREE_MARGIN, local.max(axis=0) + FREE_MARGIN
+            near = [part for part, (plo, phi) in zip(parts, bounds) if np.all(plo <= qhi) and np.all(phi >= qlo)]
+            if not near:
+                continue
+            pts = world_to_object(_box_surface(lo_w, hi_w, spacing), obj_pos, obj_mat)
+            if union_sdf(near, pts).min() <= FREE_MARGIN:
+                return False
+        return True
+
+    def _part_bounds(self, parts) -> list[tuple[np.ndarray, np.ndarray]]:
+        key = id(parts)
+        if getattr(self, "_bounds_key", None) != key:
+            self._bounds = [tuple(np.asarray(b) for b in parts_bounds([p])) for p in parts]
+            self._bounds_key = key
+        return self._bounds
 
 
 @dataclass
@@ -130,7 +149,7 @@ class TouchPlan:
         return [world_to_object(w[None], obj_pos, obj_mat)[0] for w in self.waypoints]
 
 
-def plan_touch(env: OpenADBaseEnv, max_checks: int = 20) -> TouchPlan:
+def plan_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPlan:
     """Pick a ground-truth region point, a finger configuration and a collision-free path to it.
 
     Candidates are ranked by depth inside the region (capped at 3 cm), facing up, and score;

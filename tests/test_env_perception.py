@@ -1,0 +1,77 @@
+"""Perception at reset: the detector path (a small untrained detector built here), label sets,
+the zoomed view, re-perception after the object moved, and the oracle's agreement with the truth."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import openad_gym  # noqa: F401
+from openad_gym.envs.affordance_view import goal_label_set, ground_truth_in_region
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def detector():
+    from openad_gym.affordance.detector import AffordanceDetector
+    from openad_gym.affordance.model import ModelConfig, OpenADModel
+    from openad_gym.affordance.text import shared_text_encoder
+
+    torch.manual_seed(0)
+    model = OpenADModel(ModelConfig(backbone="fast", npoints=512)).eval()
+    return AffordanceDetector.from_model(model, shared_text_encoder("minilm"))
+
+
+def test_label_sets_put_the_goal_first():
+    assert goal_label_set("grab", "goal+none") == ["grab", "none"]
+    full = goal_label_set("grab", "goal+train+none")
+    assert full[0] == "grab" and full[-1] == "none" and len(full) == 20 and "grasp" in full
+    assert goal_label_set("grasp", "goal+train+none").count("grasp") == 1
+    with pytest.raises(ValueError, match="unknown label_set"):
+        goal_label_set("grasp", "all")
+
+
+@pytest.mark.parametrize("label_set", ["goal+none", "goal+train+none"])
+def test_detector_perception_gives_a_valid_observation(detector, label_set):
+    env = gym.make("OpenADTouch-v0", detector=detector, label_set=label_set, num_points=256, obs_mode="pointcloud",
+                   goal_embedding=True)
+    obs, info = env.reset(seed=1, options={"category": "Mug", "goal": "grab"})
+    assert env.observation_space.contains(obs)
+    view = env.unwrapped.view
+    assert view.visible and view.num_pixels > 500  # the zoomed view spends its pixels on the object
+    probs = view.pixel_scores
+    assert probs.shape == (view.num_pixels,) and np.all((probs >= 0) & (probs <= 1))
+    assert obs["goal_embedding"].shape == (384,) and np.linalg.norm(obs["goal_embedding"]) > 0
+    # the embedding is the encoder's for the phrase
+    enc = detector.text_encoder.encode(["grab"])[0].numpy()
+    np.testing.assert_allclose(obs["goal_embedding"], enc, rtol=1e-5)
+    env.close()
+
+
+def test_oracle_region_matches_the_labelling_function():
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256)
+    env.reset(seed=2, options={"category": "Mug", "goal": "grasp"})
+    base = env.unwrapped
+    truth = ground_truth_in_region(base.view, base.episode.obj, "grasp")
+    np.testing.assert_array_equal(truth, base.view.pixel_in_region)
+    assert 0 < truth.mean() < 0.6  # the handle is a part of the mug, not all of it
+    env.close()
+
+
+def test_perception_reruns_only_after_the_object_moved():
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256)
+    obs, info = env.reset(seed=4)
+    assert info["perceptions"] == 1
+    for _ in range(3):
+        obs, r, term, trunc, info = env.step(np.zeros(4))
+    assert info["perceptions"] == 1
+    base = env.unwrapped
+    adr = base.scene.object_qpos_adr
+    base.scene.data.qpos[adr] += 0.06  # slide the object 6 cm
+    base.scene.data.qvel[:] = 0.0
+    obs, r, term, trunc, info = env.step(np.zeros(4))
+    assert info["perceptions"] == 2
+    env.close()
