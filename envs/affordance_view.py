@@ -164,10 +164,11 @@ class AffordancePerceiver:
 def moved_since(view: AffordanceView, obj_pos: np.ndarray, obj_mat: np.ndarray, distance: float,
                 angle: float) -> bool:
     """True when the object moved more than ``distance`` m or turned more than ``angle`` rad."""
-    if np.linalg.norm(obj_pos - view.obj_pos) > distance:
+    d = obj_pos - view.obj_pos
+    if d @ d > distance * distance:
         return True
-    cos = (np.trace(view.obj_mat.T @ obj_mat) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0))) > angle
+    cos = (float(np.einsum("ij,ij->", view.obj_mat, obj_mat)) - 1.0) / 2.0  # trace(R0^T R)
+    return cos < np.cos(angle)
 
 
 def ground_truth_in_region(view: AffordanceView, obj: ObjectInstance, affordance: str) -> np.ndarray:

@@ -40,6 +40,7 @@ from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, TABLETOP_CA
 CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw")
 RENDER_MODES = ("rgb_array", "depth_array", "human")
 RESET_OPTIONS = ("category", "goal", "affordance", "object_params", "object_pose")
+MAX_REDRAWS = 20
 
 
 @dataclass
@@ -71,7 +72,8 @@ class EnvConfig:
     object_y: tuple[float, float] = (-0.15, 0.15)
     render_size: tuple[int, int] = (320, 240)
     render_mask: bool = True  # overlay the predicted affordance mask on rgb_array frames
-    ik_iterations: int = 2
+    ik_iterations: int = 1  # mink iterations a step (2 tracks no better at 20 Hz and costs 15% more)
+    reachable_goals: bool = True  # redraw a drawn episode whose goal region a top-down finger cannot reach
     scene: SceneConfig | None = None
 
     def __post_init__(self) -> None:
@@ -117,7 +119,7 @@ class Episode:
     centre_local: np.ndarray
     truth: GroundTruthRegion
     goal_embedding: np.ndarray | None = None
-    info: dict = field(default_factory=dict)
+    reachable: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # truth indices
 
 
 class OpenADBaseEnv(gymnasium.Env):
@@ -196,6 +198,28 @@ class OpenADBaseEnv(gymnasium.Env):
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option {unknown[0]!r}; known: {', '.join(RESET_OPTIONS)}")
+        fixed = any(k in options for k in ("category", "goal", "affordance", "object_params"))
+        tries = 1 if fixed or not self.cfg.reachable_goals else MAX_REDRAWS
+        for attempt in range(tries):
+            self._build_episode(options)
+            if len(self.episode.reachable) > 0:
+                break
+        self._camera_model = None  # cameras bind to the model, which set_object replaced
+        self._reader = ContactReader(self.scene.model, self._finger_geoms(), list(self.scene.object_geom_ids),
+                                     self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
+        self._steps = 0
+        self._n_perceptions = 0
+        self._bad_qacc = int(self.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        self._perceive()
+        self._reset_task()
+        contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
+        obs = self._observation(contacts)
+        self._last_obs = obs
+        info = self._info(contacts, success=False, failure=None)
+        return obs, info
+
+    def _build_episode(self, options: dict) -> None:
+        """Draw (or take from ``options``) category, goal, instance and pose; build the scene."""
         category, goal = self._choose_goal(options)
         from openad_gym.objects.registry import make_object
 
@@ -210,25 +234,13 @@ class OpenADBaseEnv(gymnasium.Env):
         obj_pos, obj_mat = self._object_pose()
         lo, hi = obj.bounds()
         truth_rng = np.random.default_rng(int(self.np_random.integers(2**63 - 1)))
+        truth = GroundTruthRegion.build(obj, goal.affordance, truth_rng)
         self.episode = Episode(
             category=category, goal=goal, obj=obj, rest_pos=obj_pos.copy(), rest_height=float(obj_pos[2]),
-            centre_local=(np.asarray(lo) + np.asarray(hi)) / 2.0,
-            truth=GroundTruthRegion.build(obj, goal.affordance, truth_rng),
+            centre_local=(np.asarray(lo) + np.asarray(hi)) / 2.0, truth=truth,
             goal_embedding=self._embed(goal.phrase),
+            reachable=truth.reachable(self.scene.model, self.scene.data, self.scene.object_geom_ids, obj_pos, obj_mat),
         )
-        self._camera_model = None  # cameras bind to the model, which set_object replaced
-        self._reader = ContactReader(self.scene.model, self._finger_geoms(), list(self.scene.object_geom_ids),
-                                     self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
-        self._steps = 0
-        self._n_perceptions = 0
-        self._bad_qacc = int(self.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
-        self._perceive()
-        self._reset_task()
-        contacts = self._reader.read(self.scene.data, obj, goal.affordance)
-        obs = self._observation(contacts)
-        self._last_obs = obs
-        info = self._info(contacts, success=False, failure=None)
-        return obs, info
 
     def _choose_goal(self, options: dict) -> tuple[str, Goal]:
         if "category" in options:
@@ -371,9 +383,9 @@ class OpenADBaseEnv(gymnasium.Env):
         if warnings > self._bad_qacc:  # MuJoCo found NaN / huge accelerations (and reset the state)
             self._bad_qacc = warnings
             return "unstable_simulation"
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))) or np.abs(d.qvel).max() > 1e3:
+        if not np.abs(d.qvel).max() < 1e3:  # also catches NaN
             return "unstable_simulation"
-        pos, _ = self._object_pose()
+        pos = d.xpos[self.scene.object_body_id]
         c = self.scene_cfg
         off_xy = np.any(np.abs(pos[:2] - np.asarray(c.table_center)) > np.asarray(c.table_half_size))
         if off_xy or pos[2] < c.table_top_z - 0.05:
@@ -450,6 +462,7 @@ class OpenADBaseEnv(gymnasium.Env):
             "perceptions": self._n_perceptions,
             "region_size": float(self.region.size),
             "object_visible": bool(self.view.visible),
+            "goal_reachable": bool(len(ep.reachable) > 0),
             **self._task_info(),
         }
 

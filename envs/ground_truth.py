@@ -64,6 +64,11 @@ class GroundTruthRegion:
         d = self.points - point_obj
         return float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
 
+    def distance_many(self, points_obj: np.ndarray) -> float:
+        """Smallest distance (m) from any of some object-frame points (K, 3) to the region."""
+        d = self.points[:, None, :] - points_obj[None, :, :]
+        return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", d, d))))
+
     def nearest(self, point_obj: np.ndarray) -> int:
         """Index of the region point nearest to an object-frame point."""
         d = self.points - point_obj
@@ -76,3 +81,37 @@ class GroundTruthRegion:
     @property
     def centroid(self) -> np.ndarray:
         return self.points.mean(axis=0)
+
+    def reachable(self, model, data, object_geoms, obj_pos: np.ndarray, obj_mat: np.ndarray,
+                  max_points: int = 48) -> np.ndarray:
+        """Indices of region points a top-down fingertip can get to, for the object as it stands.
+
+        A point counts when it does not face down and a finger-sized column (five vertical rays
+        1.2 x 2.2 cm apart, MuJoCo's ``mj_ray``) rises free of the object from just off the
+        surface (off along the normal for side faces) to above the object: the inside of a narrow
+        neck or under a hat's crown fails, a rim or a handle passes. Up to ``max_points`` points.
+        """
+        import mujoco
+
+        idx = np.flatnonzero(self.normals[:, 2] > -0.3)
+        if len(idx) > max_points:
+            idx = idx[np.linspace(0, len(idx) - 1, max_points).round().astype(int)]
+        pts, nrm = self.world(obj_pos, obj_mat)
+        is_obj = np.zeros(model.ngeom, dtype=bool)
+        is_obj[np.asarray(object_geoms, dtype=np.int64)] = True
+        offsets = np.array([[0, 0, 0], [0.006, 0.011, 0], [-0.006, 0.011, 0], [0.006, -0.011, 0], [-0.006, -0.011, 0]])
+        up = np.array([0.0, 0.0, 1.0])
+        geom = np.zeros(1, dtype=np.int32)
+        ok = []
+        for k in idx:
+            n = nrm[k]
+            start = pts[k] + (0.006 if n[2] > 0.7 else 0.012) * n
+            free = True
+            for off in offsets:
+                d = mujoco.mj_ray(model, data, start + off, up, None, 1, -1, geom)
+                if d >= 0 and is_obj[geom[0]]:
+                    free = False
+                    break
+            if free:
+                ok.append(k)
+        return np.asarray(ok, dtype=np.int64)

@@ -137,8 +137,15 @@ class RegionSummary:
         nrm = (normals[idx] * w[:, None]).sum(axis=0)
         norm = float(np.linalg.norm(nrm))
         nrm = nrm / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
-        return cls(region=points[idx], weights=w, top_points=points[top], top_scores=scores[top],
-                   normal=nrm, size=float(in_region.sum()) / max(n, 1))
+        out = cls(region=points[idx], weights=w, top_points=points[top], top_scores=scores[top],
+                  normal=nrm, size=float(in_region.sum()) / max(n, 1))
+        wn = w / w.sum()
+        out.centroid = wn @ out.region
+        dev = out.region - out.centroid
+        out.cov = (dev * wn[:, None]).T @ dev  # weighted covariance, object frame
+        out.scores32 = np.clip(out.top_scores, 0.0, 1.0).astype(np.float32)
+        out.size32 = np.array([out.size], dtype=np.float32)
+        return out
 
 
 def object_centre(obj_pos: np.ndarray, obj_mat: np.ndarray, centre_local: np.ndarray) -> np.ndarray:
@@ -161,26 +168,40 @@ class ObservationBuilder:
         # object frame -> gripper frame in one affine map: R_g^T (R_o p + t_o - tcp)
         rot = rt.T @ obj_mat
         off = rt.T @ (obj_pos - tcp)
-        reg = region.region @ rot.T + off
-        w = region.weights / region.weights.sum()
-        centroid = w @ reg
-        extent = np.sqrt(np.maximum(w @ (reg - centroid) ** 2, 0.0))
+        # the metric vectors in one block: tcp, vel, centroid, extent, object centre, K points
+        k = len(region.top_points)
+        block = np.empty(15 + 3 * k)
+        block[0:3] = tcp - self.table_centre
+        block[3:6] = proprio.tcp_vel
+        block[6:9] = rot @ region.centroid + off
+        block[9:12] = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", rot, region.cov, rot), 0.0))
+        block[12:15] = rot @ centre_local + off
+        block[15:] = (region.top_points @ rot.T + off).ravel()
+        np.clip(block, -BIG, BIG, out=block)
+        block = block.astype(np.float32)
+        small = np.empty(15)
+        small[0], small[1] = np.cos(proprio.yaw), np.sin(proprio.yaw)
+        small[2] = min(max(proprio.gripper_width, 0.0), 1.0)
+        small[3:5] = proprio.pad_contacts
+        small[5:12] = proprio.joint_pos
+        small[12:15] = rot @ region.normal
+        np.clip(small[5:12], -np.pi, np.pi, out=small[5:12])
+        np.clip(small[12:15], -1.0, 1.0, out=small[12:15])
+        small = small.astype(np.float32)
         obs = {
-            "tcp_pos": (tcp - self.table_centre).astype(np.float32),
-            "tcp_vel": proprio.tcp_vel.astype(np.float32),
-            "tcp_yaw": np.array([np.cos(proprio.yaw), np.sin(proprio.yaw)], dtype=np.float32),
-            "gripper": np.array([np.clip(proprio.gripper_width, 0.0, 1.0), *proprio.pad_contacts], dtype=np.float32),
-            "joint_pos": np.clip(proprio.joint_pos, -np.pi, np.pi).astype(np.float32),
-            "region_centroid": centroid.astype(np.float32),
-            "region_extent": extent.astype(np.float32),
-            "region_normal": np.clip(rot @ region.normal, -1.0, 1.0).astype(np.float32),
-            "region_points": (region.top_points @ rot.T + off).astype(np.float32).ravel(),
-            "region_scores": np.clip(region.top_scores, 0.0, 1.0).astype(np.float32),
-            "region_size": np.array([region.size], dtype=np.float32),
-            "object_pos": (rot @ centre_local + off).astype(np.float32),
+            "tcp_pos": block[0:3],
+            "tcp_vel": block[3:6],
+            "tcp_yaw": small[0:2],
+            "gripper": small[2:5],
+            "joint_pos": small[5:12],
+            "region_centroid": block[6:9],
+            "region_extent": block[9:12],
+            "region_normal": small[12:15],
+            "region_points": block[15:],
+            "region_scores": region.scores32.copy(),
+            "region_size": region.size32.copy(),
+            "object_pos": block[12:15],
         }
-        for key in ("tcp_pos", "tcp_vel", "region_centroid", "region_extent", "region_points", "object_pos"):
-            np.clip(obs[key], -BIG, BIG, out=obs[key])
         if self.cfg.goal_embedding_dim:
             obs["goal_embedding"] = np.clip(np.asarray(goal_embedding, dtype=np.float32), -BIG, BIG)
         return obs

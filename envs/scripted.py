@@ -167,6 +167,9 @@ def plan_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPlan:
     nz = nrm[:, 2]
     rank = 30.0 * depth + 0.5 * np.clip(nz, -1.0, 1.0) + 0.2 * truth.scores
     rank[nz < -0.3] -= 10.0
+    reach = np.zeros(len(pts), dtype=bool)
+    reach[env.episode.reachable] = True
+    rank[~reach] -= 5.0  # points a finger column cannot get to come last
     order = np.argsort(-rank, kind="stable")
     volume = GripperVolume(env)
     top = float(pos[2] + obj.bounds()[1][2])
@@ -234,7 +237,8 @@ class ScriptedToucher:
         pos, mat = self.env.object_pose()
         waypoints = [mat @ w + pos for w in self._local]  # follow the object if it was pushed
         target = waypoints[self.phase]
-        if self.phase < len(waypoints) - 1 and np.linalg.norm(target - tip) < self.tolerance:
+        tol = self.tolerance if self.phase else 3.0 * self.tolerance  # the safe point need not be exact
+        if self.phase < len(waypoints) - 1 and np.linalg.norm(target - tip) < tol:
             self.phase += 1
             target = waypoints[self.phase]
         if self.phase == 0 and tip[2] < target[2] - self.tolerance:  # rise before crossing

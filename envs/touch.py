@@ -24,8 +24,7 @@ class OpenADTouchEnv(OpenADBaseEnv):
         """Distance (m) from the nearer fingertip to the ground-truth goal region."""
         pos, mat = self._object_pose()
         tips = world_to_object(self.fingertips(), pos, mat)
-        truth = self.episode.truth
-        return min(truth.distance(tips[0]), truth.distance(tips[1]))
+        return self.episode.truth.distance_many(tips)
 
     def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
         success = touch_success(contacts)
