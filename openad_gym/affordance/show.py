@@ -65,7 +65,12 @@ def render_heatmaps(det: AffordanceDetector, category: str, labels: list[str], o
     gt_colors = [cmap(c % 20) if c != NONE_INDEX else (0.8, 0.8, 0.8, 1.0) for c in hard]
     present = [TRAIN_LABELS[c] for c in np.unique(hard) if c != NONE_INDEX]
     ax = fig.add_subplot(rows, cols, 1, projection="3d")
-    _scatter(ax, pts, gt_colors, "ground truth\n" + ", ".join(present))
+    _scatter(ax, pts, gt_colors, "ground truth")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], marker="o", linestyle="", color=cmap(TRAIN_LABELS.index(n) % 20), label=n)
+               for n in present]
+    ax.legend(handles=handles, loc="lower left", fontsize=6, frameon=False)
     for j, label in enumerate(labels):
         ax = fig.add_subplot(rows, cols, j + 2, projection="3d")
         _scatter(ax, pts, probs[:, j], f'"{label}"', cmap="viridis", vmin=0.0, vmax=1.0)
@@ -73,7 +78,9 @@ def render_heatmaps(det: AffordanceDetector, category: str, labels: list[str], o
         for k in range(1, len(labels) + 1):
             seg = det.predict(pts, labels[:k]).argmax(1)
             ax = fig.add_subplot(rows, cols, cols + k + 1, projection="3d")
-            _scatter(ax, pts, [cmap(s % 10 * 2) for s in seg], "argmax over\n" + ", ".join(labels[:k]))
+            _scatter(ax, pts, [cmap(s % 10 * 2) for s in seg], f"argmax over {k} label" + ("s" if k > 1 else ""))
+            ax.legend(handles=[Line2D([], [], marker="o", linestyle="", color=cmap(i % 10 * 2), label=l)
+                               for i, l in enumerate(labels[:k])], loc="lower left", fontsize=6, frameon=False)
     fig.suptitle(f"{resolve_category(category)} (seed {seed}, {'partial view' if partial else 'full shape'})")
     fig.tight_layout()
     out = Path(out)
