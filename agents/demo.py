@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from openad_gym.agents.envs import OPENAD_ENV_IDS
@@ -30,6 +30,7 @@ class DemoSettings:
     env_ids: tuple[str, ...] = OPENAD_ENV_IDS
     video: int = 1
     progress_bar: bool = True
+    env_kwargs: dict = field(default_factory=dict)
 
 
 def demo(s: DemoSettings) -> int:
@@ -43,10 +44,20 @@ def demo(s: DemoSettings) -> int:
         if not shipped:
             print(f"[demo] no shipped policy for {env_id} (expected {shipped_policy_dir(env_id)}); "
                   f"running the SCRIPTED baseline instead", file=sys.stderr)
-        result = evaluate(EvalSettings(
+        settings = EvalSettings(
             env_id=env_id, policy=spec, goals="all", episodes=s.episodes, seed=s.seed,
             perceptions=("detector",), out=s.out / env_id, video=s.video, progress_bar=s.progress_bar,
-        ))
+            env_kwargs=dict(s.env_kwargs),
+        )
+        try:
+            result = evaluate(settings)
+        except FileNotFoundError as err:
+            if "detector" not in str(err):
+                raise
+            print(f"[demo] {err}\n[demo] no shipped detector: running {env_id} with the ORACLE perception "
+                  f"instead (ground-truth masks; the perception column says so)", file=sys.stderr)
+            settings.perceptions = ("oracle",)
+            result = evaluate(settings)
         label = f"{env_id}: shipped PPO" if shipped else f"{env_id}: scripted baseline (no shipped policy)"
         for r in result.records:
             r.policy = label

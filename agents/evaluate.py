@@ -177,12 +177,17 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
 
 
 def policy_env_kwargs(spec: str, env_id: str) -> dict[str, Any]:
-    """The env keywords a trained policy was made with (its ``policy.json``), minus perception.
+    """The env keywords a trained policy was made with (its ``policy.json``), minus perception;
+    for the scripted baseline, the control mode it plans for (a yaw-enabled one for Grasp).
 
     Evaluating under the same ``obs_mode`` / ``control_mode`` / ``reward_mode`` is what makes the
     policy's observation space match; perception is the evaluator's choice.
     """
-    if spec in ("scripted", "random"):
+    if spec == "scripted":
+        from openad_gym.agents.scripted import scripted_env_kwargs
+
+        return scripted_env_kwargs(env_id)
+    if spec == "random":
         return {}
     path = shipped_policy_dir(env_id) if spec == "default" else Path(spec)
     try:

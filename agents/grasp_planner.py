@@ -85,16 +85,36 @@ def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, y
     return GraspPlan(centred, yaw, width, region_score, bool(fits))
 
 
+def complete_by_symmetry(points: np.ndarray, scores: np.ndarray, centre: np.ndarray,
+                         view_dir: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cloud plus its mirror image through the vertical plane across the view at ``centre``.
+
+    One camera sees only the front of an object; planning on the front alone sends the far
+    finger through the unseen back. Most table-top objects are near-symmetric front to back,
+    so the mirror image stands in for the back (with the scores of the points it mirrors).
+    """
+    v = np.array([view_dir[0], view_dir[1], 0.0])
+    v /= np.linalg.norm(v) or 1.0
+    depth = (points - centre) @ v
+    mirrored = points - 2.0 * np.outer(depth, v)
+    return np.concatenate([points, mirrored]), np.concatenate([scores, scores])
+
+
 def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.ndarray,
-               max_candidates: int = 48, seed: int = 0,
+               max_candidates: int = 48, seed: int = 0, n_seen: int | None = None,
                geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
-    """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``."""
+    """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``.
+
+    Grasp centres are drawn from the first ``n_seen`` points (the ones the camera saw; the rest,
+    e.g. a mirrored back, only count as obstacles and as part width).
+    """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
+    n_seen = len(points) if n_seen is None else n_seen
     rng = np.random.default_rng(seed)
     best: GraspPlan | None = None
     best_key = (-1.0,)
-    for c in _candidates(points, scores, max_candidates, rng):
+    for c in _candidates(points[:n_seen], scores[:n_seen], max_candidates, rng):
         column = np.linalg.norm(points[:, :2] - c[:2], axis=1) < 0.015
         top = float(points[column, 2].max()) if column.any() else float(c[2])
         for depth in (0.012, 0.024):

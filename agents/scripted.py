@@ -8,7 +8,8 @@ top-K points in the gripper frame). Then:
 
 - **Touch**: a region point with a clear way in along its normal (:func:`plan_touch`); come to a
   point out along the normal, then in until the env reports contact in the region.
-- **Grasp**: a top-down grasp on the region (:func:`plan_grasp`: centre, yaw, height); come above
+- **Grasp**: a top-down grasp on the region (:func:`plan_grasp`: centre, yaw, height; the unseen
+  back of the object filled in by mirroring the front through the object's centre); come above
   it with the gripper open, turning to the yaw when the action has a yaw entry
   (``control_mode="pd_ee_delta_pos_yaw"``), descend, close, lift.
 
@@ -25,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from openad_gym.agents.grasp_planner import plan_grasp, plan_touch
+from openad_gym.agents.grasp_planner import complete_by_symmetry, plan_grasp, plan_touch
 
 
 @dataclass
@@ -45,6 +46,11 @@ class ScriptedConfig:
     stall_steps: int = 6            # descend: stop when the tool moved < 2 mm over this many steps
     gripper_open: float = -1.0
     gripper_close: float = 1.0
+
+
+def scripted_env_kwargs(env_id: str) -> dict[str, Any]:
+    """Env keywords the baseline is evaluated with: Grasp turns the wrist, so it takes yaw."""
+    return {"control_mode": "pd_ee_delta_pos_yaw"} if "grasp" in env_id.lower() else {}
 
 
 def gripper_to_world(tcp_yaw: np.ndarray) -> np.ndarray:
@@ -101,6 +107,16 @@ def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, f
     return world, np.asarray(view.scores, dtype=float), normals, table_z
 
 
+def camera_position(env: gym.Env) -> np.ndarray | None:
+    """The depth camera's position in the observation's world frame (table-centred), if known."""
+    u = env.unwrapped
+    cam = getattr(getattr(u, "scene_cfg", None), "camera_pos", None)
+    if cam is None:
+        return None
+    origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+    return np.asarray(cam, dtype=float) - origin
+
+
 class ScriptedPolicy:
     """The perceive-plan-move baseline for OpenADTouch-v0 and OpenADGrasp-v0 (see module doc)."""
 
@@ -141,7 +157,13 @@ class ScriptedPolicy:
         else:
             now = _yaw(obs)
             yaws = now + np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False) if self.yaw_dims else np.array([now])
-            plan = plan_grasp(points, scores, table_z, yaws)
+            n_seen = len(points)
+            if "object_pos" in obs:
+                centre = np.asarray(obs["tcp_pos"], float) + _tool_rotation(obs) @ np.asarray(obs["object_pos"], float)
+                cam = camera_position(env)
+                view = centre - cam if cam is not None else np.array([-1.0, 0.0, 0.0])
+                points, scores = complete_by_symmetry(points, scores, centre, view)
+            plan = plan_grasp(points, scores, table_z, yaws, n_seen=n_seen)
             self.target = plan.centre
             self.target_yaw = float(plan.yaw) if self.yaw_dims else None
 

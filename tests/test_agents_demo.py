@@ -34,3 +34,12 @@ def test_evaluate_cli_errors_are_clear(tmp_path, capsys):
     assert "--video needs --out" in capsys.readouterr().err
     assert main(["evaluate", "--env", TOY_ID, "--policy", "default", "--no-progress"]) == 2
     assert "no shipped policy for ToyTouch-v0" in capsys.readouterr().err
+
+
+def test_demo_without_a_detector_says_so_and_uses_the_oracle(tmp_path, capsys):
+    assert demo(DemoSettings(episodes=3, out=tmp_path, env_ids=(TOY_ID,), progress_bar=False, video=0,
+                             env_kwargs={"missing_detector": True})) == 0
+    err = capsys.readouterr().err
+    assert "no shipped detector" in err and "ORACLE" in err
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert {e["perception"] for e in data["episodes"]} == {"oracle"}

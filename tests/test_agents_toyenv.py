@@ -24,9 +24,12 @@ class ToyTouchEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, perception: str = "detector", obs_mode: str = "state", reward_mode: str = "dense",
-                 render_mode: str | None = None, extra_obs: int = 0, interrupt_at: int = 0):
+                 render_mode: str | None = None, extra_obs: int = 0, interrupt_at: int = 0,
+                 missing_detector: bool = False):
         if perception not in ("detector", "oracle"):
             raise ValueError(f"unknown perception {perception!r}")
+        if perception == "detector" and missing_detector:  # like the real envs without a checkpoint
+            raise FileNotFoundError("no shipped detector checkpoint at assets/detector/detector.pt")
         self.perception = perception
         self.interrupt_at = interrupt_at  # raise KeyboardInterrupt at this step count (tests resume)
         self.steps = 0
