@@ -1,0 +1,84 @@
+"""OpenADGrasp-v0: a scripted grasp of a bottle's body succeeds (both pads in the region, lifted
+5 cm, held 0.5 s); a grasp at the wrong region does not; the hold timer is exact."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import openad_gym  # noqa: F401
+from openad_gym.envs.scripted import tip_action
+from openad_gym.envs.success import GraspTracker
+
+torch.set_num_threads(1)
+
+
+def scripted_grasp(env, grasp_z: float, steps: int = 200):
+    """Open, go over the object's centre, down to tool height ``grasp_z`` (object frame), close, lift.
+
+    The fingers are 6.5 cm long, so a top-down grasp holds at most the top ~5 cm of an object.
+    """
+    base = env.unwrapped
+    pos, mat = base.object_pose()
+    lo, hi = base.episode.obj.bounds()
+    centre = pos + mat @ ((np.asarray(lo) + np.asarray(hi)) / 2.0)
+    top = pos[2] + hi[2]
+    grasp = np.array([centre[0], centre[1], pos[2] + max(grasp_z, hi[2] - 0.045)])
+    plan = [(np.array([*centre[:2], top + 0.12]), -1.0, 0.006), (grasp, -1.0, 0.006), (grasp, 1.0, None),
+            (grasp + np.array([0, 0, 0.12]), 1.0, None)]
+    infos, phase, closing = [], 0, 0
+    for _ in range(steps):
+        target, grip, tol = plan[phase]
+        obs, r, term, trunc, info = env.step(tip_action(base, base.scene.tcp_pos, target, grip))
+        infos.append(info)
+        if term or trunc:
+            break
+        if phase == 2:
+            closing += 1
+            if closing >= 8:
+                phase = 3
+        elif phase < 2 and np.linalg.norm(base.scene.tcp_pos - target) < tol:
+            phase += 1
+    return infos
+
+
+def neck_height(env) -> float:
+    """Object-frame height of the bottle's grasp region (its neck), from the ground truth."""
+    from openad_gym.envs.ground_truth import GroundTruthRegion
+
+    region = GroundTruthRegion.build(env.unwrapped.episode.obj, "grasp", np.random.default_rng(0))
+    return float(np.median(region.points[:, 2]))
+
+
+def test_grasping_the_neck_and_lifting_succeeds():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256)
+    env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
+    infos = scripted_grasp(env, neck_height(env))
+    last = infos[-1]
+    assert last["is_success"], {k: last[k] for k in ("grasped", "height_gain", "held_for", "contacts")}
+    assert last["height_gain"] >= 0.05 and last["held_for"] >= 0.5 - 1e-9
+    assert sorted(last["contacts"]["pads"]) == [0, 1]
+    env.close()
+
+
+def test_grasping_outside_the_goal_region_is_no_success():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, terminate_on_success=False)
+    # the goal is the body (wrap_grasp), the fingers take the neck
+    env.reset(seed=3, options={"category": "Bottle", "goal": "wrap_grasp", "object_pose": (0.6, 0.0, 0.0)})
+    infos = scripted_grasp(env, neck_height(env))
+    assert max(i["height_gain"] for i in infos) >= 0.05  # it was lifted ...
+    assert not any(i["is_success"] for i in infos)  # ... but not at the cap
+    env.close()
+
+
+def test_hold_timer_needs_uninterrupted_lifted_grasp():
+    t = GraspTracker(dt=0.05)
+    assert not any(t.update(True, 0.06) for _ in range(9))  # 0.45 s
+    assert t.update(True, 0.06)  # 0.5 s
+    t.reset()
+    for _ in range(9):
+        t.update(True, 0.06)
+    assert not t.update(True, 0.04)  # dropped below 5 cm: the timer restarts
+    assert t.held_for == 0.0
+    assert not t.update(False, 0.2)
