@@ -31,7 +31,7 @@ class GroundTruthRegion:
 
     @classmethod
     def build(cls, obj: ObjectInstance, affordance: str, rng: np.random.Generator,
-              n_samples: int = 1024) -> "GroundTruthRegion":
+              n_samples: int = 512) -> "GroundTruthRegion":
         """Sample the object's surface and keep the goal region (the best-scored points if it is tiny)."""
         if affordance not in obj.affordances:
             raise ValueError(f"{obj.category} has no affordance {affordance!r}; it has {obj.affordances}")
