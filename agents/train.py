@@ -34,6 +34,7 @@ from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCal
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, load_algo_config
 from openad_gym.agents.envs import check_env_id
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
+from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.policy_io import (MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir,
                                          save_policy, write_json_atomic)
 
@@ -99,7 +100,7 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> Ve
     vec_cls = SubprocVecEnv if (cfg.vec_env == "subproc" and n_envs > 1) else DummyVecEnv
     venv = make_vec_env(
         cfg.env_id, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
-        monitor_kwargs={"info_keywords": ("is_success",)},
+        monitor_kwargs={"info_keywords": ("is_success",)}, wrapper_class=RecoverEnvErrors,
     )
     if cfg.normalize:
         norm = dict(cfg.normalize)
@@ -197,6 +198,11 @@ def train(s: TrainSettings) -> TrainResult:
         path = checkpoint.save_now()
         print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {path} "
               f"(resume with --resume {out})", file=sys.stderr)
+    except Exception:
+        path = checkpoint.save_now()  # whatever went wrong, keep the work done so far
+        print(f"training failed at {model.num_timesteps} steps; checkpoint saved to {path} "
+              f"(resume with --resume {out})", file=sys.stderr)
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
         venv.close()

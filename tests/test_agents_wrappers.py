@@ -1,0 +1,50 @@
+"""RecoverEnvErrors: env errors end the episode instead of the training run."""
+
+import numpy as np
+import pytest
+
+from openad_gym.agents.wrappers import RecoverEnvErrors
+from test_agents_toyenv import ToyTouchEnv
+
+
+class Flaky(ToyTouchEnv):
+    def __init__(self, fail_step=3, fail_resets=0):
+        super().__init__(perception="oracle")
+        self.fail_step, self.fail_resets, self.n = fail_step, fail_resets, 0
+
+    def reset(self, *, seed=None, options=None):
+        if self.fail_resets:
+            self.fail_resets -= 1
+            raise ValueError("the camera is inside the object's bounding sphere")
+        self.n = 0
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.n += 1
+        if self.n == self.fail_step:
+            raise RuntimeError("simulation exploded")
+        if not np.all(np.isfinite(action)):
+            raise ValueError("action holds NaN")
+        return super().step(action)
+
+
+def test_step_error_truncates_the_episode(capsys):
+    env = RecoverEnvErrors(Flaky())
+    obs, _ = env.reset(seed=0)
+    for _ in range(2):
+        obs, *_ = env.step(np.zeros(4))
+    obs3, reward, term, trunc, info = env.step(np.zeros(4))
+    assert trunc and not term and reward == 0.0 and not info["is_success"]
+    assert info["failure"].startswith("env_error: simulation exploded")
+    np.testing.assert_array_equal(obs3["tcp_pos"], obs["tcp_pos"])
+    assert env.errors == 1 and "simulation exploded" in capsys.readouterr().err
+
+
+def test_reset_is_retried_and_bad_actions_still_raise():
+    env = RecoverEnvErrors(Flaky(fail_resets=2))
+    env.reset(seed=0)
+    assert env.errors == 2
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.full(4, np.nan))
+    with pytest.raises(ValueError, match="bounding sphere"):
+        RecoverEnvErrors(Flaky(fail_resets=9), max_reset_tries=3).reset(seed=0)
