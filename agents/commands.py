@@ -52,7 +52,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     e.set_defaults(func=_evaluate)
 
     d = sub.add_parser("demo", help="the main job: shipped policies on both envs, success table + chart")
-    d.add_argument("--episodes", type=int, default=36, help="episodes per env")
+    d.add_argument("--episodes", type=int, default=30, help="episodes per env")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--out", type=Path, default=Path("runs/demo"))
     d.add_argument("--no-progress", action="store_true")

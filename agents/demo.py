@@ -24,7 +24,7 @@ from openad_gym.agents.report import format_table, plot_success, summarize, writ
 class DemoSettings:
     """What the demo runs: episodes per env, seed, output folder, envs."""
 
-    episodes: int = 36
+    episodes: int = 30
     seed: int = 0
     out: Path = Path("runs/demo")
     env_ids: tuple[str, ...] = OPENAD_ENV_IDS
