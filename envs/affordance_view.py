@@ -19,7 +19,12 @@ depends on what it competes with.
   loses its points to the training word it stands for.
 
 A point is in the predicted region when the goal wins the argmax (OpenAD's rule); its score is
-the goal's probability. ``bench/bench_mask_quality.py`` measures both label sets.
+the goal's probability. ``bench/bench_mask_quality.py`` measures both label sets. Measured with an
+early detector checkpoint (step 200 of its training run), 200 resets each, IoU of the predicted
+region with the ground truth on the object's pixels, mean over episodes / pooled over all pixels:
+training labels 0.34 / 0.38 (``goal+none``) vs 0.34 / 0.48 (``goal+train+none``); synonyms
+0.23 / 0.28 vs 0.0002 / 0.0005: with the training words in the set, a synonym loses its points to
+its own training word. Hence the default ``goal+none`` (rerun the bench on the shipped model).
 """
 
 from __future__ import annotations

@@ -15,6 +15,9 @@ from openad_gym.envs.success import REGION_THRESHOLD, object_to_world
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.vocabulary import AFFORDANCES
 
+MAX_POINTS = 192
+"""At most this many region points are kept (evenly spread over the sampled ones)."""
+
 UNDERSIDE_Z = 0.004
 """Object-frame height (m) under which a surface point counts as resting on the table."""
 
@@ -43,8 +46,12 @@ class GroundTruthRegion:
             order = np.argsort(-np.where(usable, scores, -1.0))
             keep = np.zeros(len(pts), dtype=bool)
             keep[order[:8]] = True
-        return cls(points=pts[keep], normals=nrm[keep], scores=scores[keep], outside=pts[usable & ~keep],
-                   outside_normals=nrm[usable & ~keep])
+        keep = np.flatnonzero(keep)
+        if len(keep) > MAX_POINTS:  # an even subset: the per-step distance stays cheap
+            keep = keep[np.linspace(0, len(keep) - 1, MAX_POINTS).round().astype(int)]
+        out = np.flatnonzero(usable & (scores < REGION_THRESHOLD))
+        return cls(points=pts[keep], normals=nrm[keep], scores=scores[keep], outside=pts[out],
+                   outside_normals=nrm[out])
 
     def interior_depth(self, cap: float = 0.05) -> np.ndarray:
         """(M,) distance from each region point to the region's border, capped at ``cap``.
