@@ -385,10 +385,10 @@ class OpenADBaseEnv(gymnasium.Env):
             return "unstable_simulation"
         if not np.abs(d.qvel).max() < 1e3:  # also catches NaN
             return "unstable_simulation"
-        pos = d.xpos[self.scene.object_body_id]
+        x, y, z = d.xpos[self.scene.object_body_id]
         c = self.scene_cfg
-        off_xy = np.any(np.abs(pos[:2] - np.asarray(c.table_center)) > np.asarray(c.table_half_size))
-        if off_xy or pos[2] < c.table_top_z - 0.05:
+        if (abs(x - c.table_center[0]) > c.table_half_size[0] or abs(y - c.table_center[1]) > c.table_half_size[1]
+                or z < c.table_top_z - 0.05):
             return "object_off_table"
         return None
 
