@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import gymnasium
@@ -564,9 +564,6 @@ class OpenADBaseEnv(gymnasium.Env):
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of the object."""
         return self._object_pose()
-
-    def with_config(self, **changes: Any) -> EnvConfig:
-        return replace(self.cfg, **changes)
 
 
 def _dilate(mask: np.ndarray, r: int) -> np.ndarray:
