@@ -34,7 +34,7 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     denom = 1.0 + z2 / n
     centre = (p + z2 / (2 * n)) / denom
     half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 @dataclass
@@ -174,8 +174,8 @@ def plot_success(rows: list[GroupStats], path: Path | str, group: str = "goal") 
         for k in keys:
             r = lookup.get((*run, k))
             vals.append(r.rate if r else 0.0)
-            lo.append(r.rate - r.ci_low if r else 0.0)
-            hi.append(r.ci_high - r.rate if r else 0.0)
+            lo.append(max(0.0, r.rate - r.ci_low) if r else 0.0)  # float rounding can dip below 0
+            hi.append(max(0.0, r.ci_high - r.rate) if r else 0.0)
         ax.bar(x + (i - (len(runs) - 1) / 2) * width, vals, width, yerr=[lo, hi], capsize=2,
                label=f"{run[0]} / {run[1]}")
     ax.set_xticks(x)

@@ -57,3 +57,13 @@ def test_write_report_writes_json_csv_and_chart(tmp_path):
     assert int(grasp["n"]) == 3 and int(grasp["successes"]) == 3
     assert paths["chart"].read_bytes()[:4] == b"\x89PNG"
     assert not list((tmp_path / "rep").glob(".*tmp"))  # no temp files left behind
+
+
+def test_interval_contains_the_rate_and_all_zero_charts_draw(tmp_path):
+    from openad_gym.agents.report import plot_success
+
+    for k, n in [(0, 7), (0, 100), (3, 3), (1, 3)]:
+        lo, hi = wilson_interval(k, n)
+        assert lo <= k / n <= hi
+    recs = [_rec(i, "grasp", True, "Mug", False) for i in range(7)]
+    assert plot_success(summarize(recs), tmp_path / "c.png").is_file()
