@@ -98,9 +98,11 @@ def resolve_config(s: TrainSettings) -> AlgoConfig:
 def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> VecEnv:
     """Monitor-wrapped envs in a Dummy/SubprocVecEnv, under VecNormalize when configured."""
     vec_cls = SubprocVecEnv if (cfg.vec_env == "subproc" and n_envs > 1) else DummyVecEnv
+    # RecoverEnvErrors sits *inside* Monitor, so an episode it cuts short is still an episode to
+    # Monitor (and to SB3's evaluation, which counts episodes by Monitor's records).
     venv = make_vec_env(
-        cfg.env_id, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
-        monitor_kwargs={"info_keywords": ("is_success",)}, wrapper_class=RecoverEnvErrors,
+        _RecoveringEnv(cfg.env_id), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
+        monitor_kwargs={"info_keywords": ("is_success",)},
     )
     if cfg.normalize:
         norm = dict(cfg.normalize)
@@ -109,6 +111,18 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> Ve
         norm.setdefault("norm_obs_keys", normalized_keys(venv.observation_space))
         venv = VecNormalize(venv, training=training, gamma=cfg.algo_kwargs.get("gamma", 0.99), **norm)
     return venv
+
+
+class _RecoveringEnv:
+    """A picklable env factory (SubprocVecEnv needs one): ``gym.make`` under RecoverEnvErrors."""
+
+    def __init__(self, env_id: str):
+        self.env_id = env_id
+
+    def __call__(self, **kwargs: Any) -> Any:
+        import gymnasium as gym
+
+        return RecoverEnvErrors(gym.make(self.env_id, **kwargs))
 
 
 def _default_out(s: TrainSettings) -> Path:

@@ -25,13 +25,14 @@ class ToyTouchEnv(gym.Env):
 
     def __init__(self, perception: str = "detector", obs_mode: str = "state", reward_mode: str = "dense",
                  render_mode: str | None = None, extra_obs: int = 0, interrupt_at: int = 0,
-                 missing_detector: bool = False):
+                 missing_detector: bool = False, crash_at: int = 0):
         if perception not in ("detector", "oracle"):
             raise ValueError(f"unknown perception {perception!r}")
         if perception == "detector" and missing_detector:  # like the real envs without a checkpoint
             raise FileNotFoundError("no shipped detector checkpoint at assets/detector/detector.pt")
         self.perception = perception
         self.interrupt_at = interrupt_at  # raise KeyboardInterrupt at this step count (tests resume)
+        self.crash_at = crash_at  # raise RuntimeError at this step count (tests error recovery)
         self.steps = 0
         self.render_mode = render_mode
         self.categories = TOY_CATEGORIES
@@ -87,6 +88,8 @@ class ToyTouchEnv(gym.Env):
         self.steps += 1
         if self.interrupt_at and self.steps == self.interrupt_at:
             raise KeyboardInterrupt
+        if self.crash_at and self.steps % self.crash_at == 0:
+            raise RuntimeError("toy simulation went unstable")
         action = np.clip(np.asarray(action, dtype=np.float64), -1, 1)
         self.tip = np.clip(self.tip + 0.02 * action[:3], -0.5, 0.5)
         self.width = float((1.0 - action[-1]) / 2.0)  # like the real envs: -1 open, +1 closed

@@ -102,3 +102,10 @@ def test_ship_copies_the_policy_with_a_card(hp, tmp_path):
     assert "| seed | 3 |" in card and "| train | detector | 4 |" in card
     assert read_meta(dest)["card"]["scores"][0]["n"] == 4
     assert (dest / "model.zip").is_file() and (dest / "vecnormalize.pkl").is_file()
+
+
+def test_env_errors_during_training_and_evaluation_do_not_stop_the_run(hp, tmp_path):
+    # the toy env raises a RuntimeError at its 30th step: an episode is cut short in training,
+    # and the eval env's episodes still count (Monitor sees the truncation)
+    res = train(_settings(hp, tmp_path / "run", env_kwargs={"crash_at": 30}))
+    assert res.num_timesteps == 512 and (tmp_path / "run" / "final" / "model.zip").is_file()
