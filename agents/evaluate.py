@@ -20,6 +20,7 @@ from tqdm import tqdm
 from openad_gym.agents.envs import make_env
 from openad_gym.agents.policies import make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
+from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
 from openad_gym.envs.goals import Goal, resolve_goal_set
 from openad_gym.vocabulary import CATEGORIES, CATEGORY_AFFORDANCES
@@ -144,7 +145,8 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
         kwargs = {**trained_kwargs, **s.env_kwargs, "perception": perception}
         if s.video > 0:
             kwargs["render_mode"] = "rgb_array"
-        env = make_env(s.env_id, kwargs)
+        # an env error ends that episode as a failure (info["failure"] says "env_error: ...")
+        env = RecoverEnvErrors(make_env(s.env_id, kwargs))
         try:
             policy = policy_factory(env) if policy_factory else make_policy(s.policy, env, s.env_id, s.seed)
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed)
