@@ -41,6 +41,7 @@ from openad_gym.perception.sampling import sample_indices
 from openad_gym.vocabulary import AFFORDANCES, NONE_LABEL, TRAIN_LABELS
 
 PERCEPTION_MODES = ("detector", "oracle")
+MIN_VIEW_PIXELS = 16  # fewer object pixels than this is no view (the detector needs >= 16 points)
 LABEL_SETS = ("goal+none", "goal+train+none")
 
 
@@ -131,7 +132,7 @@ class AffordancePerceiver:
         """Score the object's pixels of ``frame`` for ``goal`` (``affordance`` only for the oracle)."""
         on_object = frame.mask_of(np.asarray(object_geoms)).reshape(-1)
         pix = np.flatnonzero(on_object)
-        if len(pix) < 4:  # object out of view: an empty view; the env reports it
+        if len(pix) < MIN_VIEW_PIXELS:  # object (nearly) out of view: an empty view; the env reports it
             return self._empty(obj_pos, obj_mat)
         flat = frame.depth.reshape(-1).astype(np.float64)
         cam_pts = frame.intrinsics.pixel_rays()[pix] * flat[pix, None]

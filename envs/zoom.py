@@ -42,8 +42,11 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
     cam_pos = np.array(data.cam_xpos[camera_id])
     dist = float(np.linalg.norm(centre - cam_pos))
     if dist <= radius * 1.05:
-        raise ValueError(f"the camera at {cam_pos} is inside the object's bounding sphere (r = {radius:.3f} m)")
-    fovy = math.degrees(2.0 * math.asin(radius / dist)) * FILL_MARGIN
+        # The object came so close (knocked toward the camera) that no narrowed view holds it:
+        # keep the camera's own field of view, still aimed at the object, rather than fail a step.
+        fovy = float(model.cam_fovy[camera_id])
+    else:
+        fovy = math.degrees(2.0 * math.asin(radius / dist)) * FILL_MARGIN
     body = model.cam_bodyid[camera_id]
     body_mat = data.xmat[body].reshape(3, 3)
     local = body_mat.T @ look_mat(cam_pos, centre)

@@ -75,3 +75,37 @@ def test_perception_reruns_only_after_the_object_moved():
     obs, r, term, trunc, info = env.step(np.zeros(4))
     assert info["perceptions"] == 2
     env.close()
+
+
+def test_zoom_survives_an_object_next_to_the_camera():
+    """An object knocked right up to the camera gets an un-narrowed view, never an exception."""
+    import numpy as np
+
+    from openad_gym.envs.scene import Scene
+    from openad_gym.envs.zoom import zoomed_capture
+    from openad_gym.objects.registry import make_object
+
+    obj = make_object("Mug", 0)
+    scene = Scene(obj=obj)
+    cam = scene.camera_id
+    cam_pos = np.array(scene.data.cam_xpos[cam])
+    frame = zoomed_capture(scene.model, scene.data, cam, cam_pos + np.array([0.0, 0.0, -0.01]), np.eye(3), obj, 32)
+    assert frame.depth.shape == (32, 32)
+
+
+def test_a_view_with_too_few_object_pixels_is_empty():
+    """Fewer object pixels than the detector's minimum give an empty view, not a detector error."""
+    import numpy as np
+
+    from openad_gym.envs.affordance_view import MIN_VIEW_PIXELS, AffordancePerceiver
+    from openad_gym.objects.registry import make_object
+    from openad_gym.perception.camera import CameraIntrinsics, DepthFrame
+
+    intr = CameraIntrinsics.from_fovy(8, 8, 45.0)
+    depth = np.full((8, 8), 0.5, np.float32)
+    geom = np.full((8, 8), -1, np.int32)
+    geom.reshape(-1)[: MIN_VIEW_PIXELS - 1] = 7
+    frame = DepthFrame(depth, geom, np.zeros(3), np.eye(3), intr)
+    perceiver = AffordancePerceiver("oracle", None, "goal+none", 64)
+    view = perceiver.perceive(frame, [7], make_object("Mug", 0), np.zeros(3), np.eye(3), "grasp", "grasp")
+    assert not view.visible
