@@ -14,7 +14,8 @@ def label_colors() -> np.ndarray:
     import matplotlib
 
     cmap = matplotlib.colormaps["tab20"]
-    order = [(2 * i) % 20 + (2 * i) // 20 for i in range(len(TRAIN_LABELS))]  # dark shades first
+    # tab20 without its grey pair (14, 15), so no affordance looks like ``none``; dark shades first.
+    order = [0, 2, 4, 6, 8, 10, 12, 16, 18, 1, 3, 5, 7, 9, 11, 13, 17, 19, 15]
     colors = np.array([cmap(k) for k in order])
     colors[NONE_INDEX] = (0.82, 0.82, 0.82, 1.0)
     return colors
