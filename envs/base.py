@@ -335,7 +335,7 @@ class OpenADBaseEnv(gymnasium.Env):
         ep = self.episode
         if failure == "unstable_simulation":
             contacts = Contacts()
-            obs = self._last_obs
+            obs = {k: np.array(v, copy=True) for k, v in self._last_obs.items()}  # never share arrays
             success, reward = False, 0.0
         else:
             contacts = self._reader.read(self.scene.data, ep.obj, ep.goal.affordance)
