@@ -112,6 +112,32 @@ def test_resume_after_epoch_and_mid_epoch_is_exact(toy, tmp_path):
     assert _same(ref, _weights(tmp_path / "mid" / "last.pt"))
 
 
+def test_sigterm_saves_the_step_and_resume_is_exact(toy, tmp_path, monkeypatch):
+    """A SIGTERM mid-epoch writes last.pt at that step (no validation) and a resume loses nothing."""
+    import signal
+
+    import openad_gym.affordance.train as train_mod
+
+    train(_cfg(toy, tmp_path / "straight", epochs=2))
+    real_step = torch.optim.Adam.step
+    calls = {"n": 0}
+
+    def step_then_signal(self, *a, **kw):
+        out = real_step(self, *a, **kw)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    monkeypatch.setattr(torch.optim.Adam, "step", step_then_signal)
+    s = train_mod.train(_cfg(toy, tmp_path / "cut", epochs=2))
+    monkeypatch.setattr(torch.optim.Adam, "step", real_step)
+    assert s["interrupted"] and read_checkpoint(tmp_path / "cut" / "last.pt")["step"] == 2
+    assert not (tmp_path / "cut" / "log.csv").exists()  # no partial-epoch validation on a signal
+    train(_cfg(toy, tmp_path / "cut", epochs=2))
+    assert _same(_weights(tmp_path / "straight" / "last.pt"), _weights(tmp_path / "cut" / "last.pt"))
+
+
 def test_resume_refuses_a_different_run(toy, tmp_path):
     train(_cfg(toy, tmp_path / "r", epochs=1))
     with pytest.raises(ValueError, match="seed=0"):

@@ -18,6 +18,8 @@ from __future__ import annotations
 import csv
 import math
 import os
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -232,6 +234,7 @@ def train(cfg: TrainConfig) -> dict:
 
     stop = False
     epoch = start_epoch
+    signals = _StopSignals()
     model.train()
     while epoch < cfg.epochs and not stop:
         for g in opt.param_groups:
@@ -255,6 +258,16 @@ def train(cfg: TrainConfig) -> dict:
                 writer.add_scalar("train/loss", losses[-1], epoch * len(batches) + step)
             if deadline is not None and _any_rank(time.time() > deadline, world, device):
                 stop = True
+            if _any_rank(signals.received, world, device):  # Ctrl-C / SIGTERM: save, skip validation
+                if main:
+                    save_checkpoint(last, full_state(epoch, done_steps))
+                    print(f"interrupted: {last} holds epoch {epoch} step {done_steps}; rerun with --resume",
+                          flush=True)
+                signals.restore()
+                if writer is not None:
+                    writer.close()
+                return {"best_mIoU": best, "best_epoch": best_epoch, "epochs_done": epoch,
+                        "wall_s": time.time() - t0, "out": str(out), "stopped_early": True, "interrupted": True}
             if main and not stop and done_steps < len(batches) and done_steps % cfg.checkpoint_every == 0:
                 save_checkpoint(last, full_state(epoch, done_steps))
             if stop:
@@ -275,7 +288,8 @@ def train(cfg: TrainConfig) -> dict:
             for k, v in scores.items():
                 writer.add_scalar(f"val/{k}", v, epoch)
             save_checkpoint(last, full_state(epoch_done, 0 if finished else done_steps))
-            print(f"epoch {epoch}: loss {row['train_loss']:.4f} val closed mIoU {100 * scores['closed_mIoU']:.2f}"
+            loss_text = f"{row['train_loss']:.4f}" if losses else "-"
+            print(f"epoch {epoch}: loss {loss_text} val closed mIoU {100 * scores['closed_mIoU']:.2f}"
                   + (f" open {100 * scores['open_mIoU']:.2f}" if "open_mIoU" in scores else "")
                   + f" ({row['elapsed_s']:.0f} s)", flush=True)
         if world > 1:
@@ -283,6 +297,7 @@ def train(cfg: TrainConfig) -> dict:
         epoch = epoch_done
         if not finished:
             break
+    signals.restore()
     if writer is not None:
         writer.close()
     summary = {"best_mIoU": best, "best_epoch": best_epoch, "epochs_done": epoch, "wall_s": time.time() - t0,
@@ -291,6 +306,25 @@ def train(cfg: TrainConfig) -> dict:
         dist.barrier()
         dist.destroy_process_group()
     return summary
+
+
+class _StopSignals:
+    """Turns SIGINT / SIGTERM into a flag the loop checks after each step, so a stop loses nothing."""
+
+    def __init__(self) -> None:
+        self.received = False
+        self._saved: dict = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._saved[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        self.received = True
+
+    def restore(self) -> None:
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+        self._saved = {}
 
 
 def _any_rank(flag: bool, world: int, device: torch.device) -> bool:
