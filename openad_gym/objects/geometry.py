@@ -386,6 +386,22 @@ def sample_primitive_surface(prim: Primitive, n: int, rng: np.random.Generator) 
     return _to_world(prim, p, nrm)
 
 
+class _SortedAxis:
+    """One coordinate of a point set, sorted once, to find the points near an interval quickly."""
+
+    def __init__(self, values: np.ndarray) -> None:
+        self.order = np.argsort(values, kind="stable")
+        self.sorted = values[self.order]
+
+    def within(self, centre: float, half: float) -> np.ndarray:
+        """Ascending indices of a superset of the points with ``|value - centre| <= half``: the
+        interval is widened by far more than the rounding of that test, which callers still apply."""
+        slack = 1e-9 * (1.0 + abs(centre) + abs(half))
+        lo = np.searchsorted(self.sorted, centre - half - slack, side="left")
+        hi = np.searchsorted(self.sorted, centre + half + slack, side="right")
+        return np.sort(self.order[lo:hi])
+
+
 def exposed_mask(parts: Sequence[Primitive], owner: np.ndarray, points: np.ndarray, normals: np.ndarray,
                  tol: float = BURIED_TOL) -> np.ndarray:
     """Which surface points (of part ``owner[i]``) lie on the exposed surface of the union.
@@ -396,10 +412,16 @@ def exposed_mask(parts: Sequence[Primitive], owner: np.ndarray, points: np.ndarr
     Only points inside a part's bounding box are tested against it.
     """
     keep = np.ones(len(points), dtype=bool)
+    if len(points) == 0:
+        return keep
+    axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))  # the most selective axis, usually
+    along = _SortedAxis(points[:, axis])
     for j, part in enumerate(parts):
+        pos = np.asarray(part.pos)
         half = primitive_half_extents(part) + 2 * tol
-        near_box = np.all(np.abs(points - np.asarray(part.pos)) <= half, axis=1)
-        idx = np.flatnonzero(near_box & (owner != j) & keep)
+        cand = along.within(pos[axis], half[axis])  # a superset of the box's points, in index order
+        near_box = np.all(np.abs(points[cand] - pos) <= half, axis=1)
+        idx = cand[near_box & (owner[cand] != j) & keep[cand]]
         if idx.size == 0:
             continue
         d = sdf(part, points[idx])

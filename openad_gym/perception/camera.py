@@ -23,6 +23,7 @@ import math
 import os
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # headless by default; must be set before mujoco is imported
@@ -83,11 +84,32 @@ class CameraIntrinsics:
 
         A point at optical-axis depth ``d`` along pixel ``k``'s ray is ``d * pixel_rays()[k]``.
         """
-        u = (np.arange(self.width) + 0.5 - self.cx) / self.fx
-        v = (np.arange(self.height) + 0.5 - self.cy) / self.fy
-        uu, vv = np.meshgrid(u, v)  # (H, W)
-        rays = np.stack([uu, -vv, -np.ones_like(uu)], axis=-1)
-        return rays.reshape(-1, 3)
+        return _ray_table(self).rays.copy()
+
+
+@dataclass(frozen=True)
+class _RayTable:
+    """Read-only per-intrinsics ray arrays (computed once, shared by every camera and back-projection)."""
+
+    rays: np.ndarray
+    """(H*W, 3) camera-frame directions scaled to z = -1."""
+    norm: np.ndarray
+    """(H*W,) their lengths."""
+    unit: np.ndarray
+    """(H*W, 3) the unit directions."""
+
+
+@lru_cache(maxsize=32)
+def _ray_table(intrinsics: CameraIntrinsics) -> _RayTable:
+    u = (np.arange(intrinsics.width) + 0.5 - intrinsics.cx) / intrinsics.fx
+    v = (np.arange(intrinsics.height) + 0.5 - intrinsics.cy) / intrinsics.fy
+    uu, vv = np.meshgrid(u, v)  # (H, W)
+    rays = np.stack([uu, -vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
+    norm = np.linalg.norm(rays, axis=1)
+    unit = rays / norm[:, None]
+    for a in (rays, norm, unit):
+        a.flags.writeable = False
+    return _RayTable(rays, norm, unit)
 
 
 @dataclass
@@ -188,9 +210,10 @@ class RayCastDepthCamera(_DepthCameraBase):
     ) -> None:
         super().__init__(model, camera, width, height, depth_range)
         self.normals = normals
-        rays = self.intrinsics.pixel_rays()
-        self._ray_norm = np.linalg.norm(rays, axis=1)
-        self._unit_rays = rays / self._ray_norm[:, None]
+        table = _ray_table(self.intrinsics)
+        rays = table.rays
+        self._ray_norm = table.norm
+        self._unit_rays = table.unit
         self.bodyexclude = int(bodyexclude)
         self.geomgroup = _default_geomgroup() if geomgroup is None else np.asarray(geomgroup, np.uint8)
         n = rays.shape[0]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from openad_gym.perception.camera import CameraIntrinsics, DepthFrame
+from openad_gym.perception.camera import CameraIntrinsics, DepthFrame, _ray_table
 
 
 def depth_to_points(
@@ -38,7 +38,7 @@ def depth_to_points(
         index = np.flatnonzero(flat > 0)
     else:
         index = np.arange(flat.size)
-    points = intrinsics.pixel_rays()[index] * flat[index, None]
+    points = _ray_table(intrinsics).rays[index] * flat[index, None]
     if cam_pos is not None:
         points = camera_to_world(points, cam_pos, cam_mat)
     return points, index
