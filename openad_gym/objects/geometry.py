@@ -414,14 +414,19 @@ def exposed_mask(parts: Sequence[Primitive], owner: np.ndarray, points: np.ndarr
     keep = np.ones(len(points), dtype=bool)
     if len(points) == 0:
         return keep
-    axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))  # the most selective axis, usually
-    along = _SortedAxis(points[:, axis])
+    columns = [np.ascontiguousarray(points[:, a]) for a in range(3)]
+    axis = int(np.argmax([c.max() - c.min() for c in columns]))  # the most selective axis, usually
+    others = [a for a in range(3) if a != axis]
+    along = _SortedAxis(columns[axis])
     for j, part in enumerate(parts):
         pos = np.asarray(part.pos)
         half = primitive_half_extents(part) + 2 * tol
-        cand = along.within(pos[axis], half[axis])  # a superset of the box's points, in index order
-        near_box = np.all(np.abs(points[cand] - pos) <= half, axis=1)
-        idx = cand[near_box & (owner[cand] != j) & keep[cand]]
+        # the points in the part's box, |p - pos| <= half on each axis: candidates along the
+        # sorted axis, then the exact test an axis at a time on the shrinking set
+        idx = along.within(pos[axis], half[axis])
+        for a in (axis, *others):
+            idx = idx[np.abs(columns[a][idx] - pos[a]) <= half[a]]
+        idx = idx[(owner[idx] != j) & keep[idx]]
         if idx.size == 0:
             continue
         d = sdf(part, points[idx])

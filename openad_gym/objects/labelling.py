@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from openad_gym.objects.base import Region
-from openad_gym.objects.geometry import primitive_half_extents, quat_to_mat, sdf
+from openad_gym.objects.geometry import quat_to_mat, sdf
 from openad_gym.vocabulary import AFFORDANCES
 
 NORMAL_RAMP = 0.3
@@ -77,36 +77,5 @@ def soft_scores(regions: Sequence[Region], points: np.ndarray, normals: np.ndarr
     out = np.zeros((len(points), len(AFFORDANCES)), dtype=np.float64)
     for region in regions:
         col = AFFORDANCES.index(region.affordance)
-        near = _points_near(region, points, normals)
-        if near is None:
-            np.maximum(out[:, col], region_score(region, points, normals), out=out[:, col])
-        elif near.size:
-            sub = region_score(region, points[near], None if normals is None else normals[near])
-            out[near, col] = np.maximum(out[near, col], sub)
+        np.maximum(out[:, col], region_score(region, points, normals), out=out[:, col])
     return np.clip(out, 0.0, 1.0).astype(np.float32)
-
-
-_MIN_SUBSET = 16
-"""Below this many points a subset is scored with the whole set: numpy takes another (non-BLAS)
-path for a one-row matrix-vector product, whose last bit can differ."""
-
-
-def _points_near(region: Region, points: np.ndarray, normals: np.ndarray | None) -> np.ndarray | None:
-    """Indices of the only points that can score above 0 for ``region``, or None to score them all.
-
-    A point farther than ``margin`` from the region's bounding box is farther than ``margin``
-    from the region, so its score is exactly 0 and cannot raise the column's maximum. This holds
-    for the exact distances (all primitives but the ellipsoid) with a positive weight and finite
-    normals; the rest, and non-contiguous inputs (whose products take other numpy paths), are
-    scored in full, so the scores are bit for bit those of scoring every point.
-    """
-    if region.kind == "ellipsoid" or not region.weight > 0 or not points.flags.c_contiguous:
-        return None
-    if normals is not None and not (normals.flags.c_contiguous and np.isfinite(normals).all()):
-        return None
-    reach = primitive_half_extents(region) + region.margin
-    reach = reach + 1e-7 * (1.0 + reach)  # far beyond the rounding of the distances
-    near = np.flatnonzero(np.all(np.abs(points - np.asarray(region.pos)) <= reach, axis=1))
-    if 0 < near.size < _MIN_SUBSET or near.size == len(points):
-        return None
-    return near
