@@ -39,7 +39,9 @@ def _bucket_fps(points: np.ndarray, n: int) -> np.ndarray | None:
 
     height = int(np.clip(np.log2(max(points.shape[0], 2) / 32.0), 1, 9))
     idx = np.asarray(fpsample.bucket_fps_kdline_sampling(points, n, height, start_idx=0), dtype=np.int64)
-    if np.unique(idx).size != n:
+    seen = np.zeros(points.shape[0], dtype=bool)
+    seen[idx] = True
+    if np.count_nonzero(seen) != n:  # as many distinct indices as picks, without sorting them
         return None
     return idx
 
