@@ -10,6 +10,7 @@ First a per-stage profile in this process (object, full shape, partial views), t
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -58,6 +59,8 @@ def main() -> None:
     ap.add_argument("--categories", nargs="+", default=list(CATEGORIES))
     args = ap.parse_args()
     cats = tuple(args.categories)
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"machine load average (1, 5, 15 min): {load} on {os.cpu_count()} cores")
     profile(cats, max(1, args.shapes_per_category // 3), args.views, args.factory)
     with tempfile.TemporaryDirectory() as tmp:
         cfg = BuildConfig(Path(tmp) / "ds", args.shapes_per_category, views=args.views, categories=cats,

@@ -97,10 +97,16 @@ def _to_world(prim: Primitive, local_points: np.ndarray, local_vectors: np.ndarr
 # Signed distances and gradients in the local frame -----------------------------------------------
 _EDGE_EPS = 1e-9  # closer than this to a face counts as on it (its normal is the face's)
 
+def _max3(q: np.ndarray) -> np.ndarray:
+    """``q.max(axis=-1)`` of (..., 3) values, as two elementwise maxima (the same values, several
+    times faster than a reduction over so short an axis)."""
+    return np.maximum(np.maximum(q[..., 0], q[..., 1]), q[..., 2])
+
+
 def _box_sdf(p: np.ndarray, h: np.ndarray) -> np.ndarray:
     q = np.abs(p) - h
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
-    inside = np.minimum(q.max(axis=-1), 0.0)
+    inside = np.minimum(_max3(q), 0.0)
     return outside + inside
 
 
@@ -109,7 +115,7 @@ def _box_grad(p: np.ndarray, h: np.ndarray) -> np.ndarray:
     sign = np.where(p >= 0, 1.0, -1.0)
     out = np.maximum(q, 0.0) * sign
     g = np.zeros_like(p)
-    is_out = q.max(axis=1) > _EDGE_EPS
+    is_out = _max3(q) > _EDGE_EPS
     g[is_out] = out[is_out]
     inner = ~is_out
     axis = q[inner].argmax(axis=1)
@@ -119,7 +125,7 @@ def _box_grad(p: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 def _cyl_sdf(p: np.ndarray, r, hl) -> np.ndarray:
     d = np.stack([np.hypot(p[..., 0], p[..., 1]) - r, np.abs(p[..., 2]) - hl], axis=-1)
-    return np.minimum(d.max(axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
+    return np.minimum(np.maximum(d[..., 0], d[..., 1]), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
 
 
 def _cyl_grad(p: np.ndarray, r: float, hl: float) -> np.ndarray:
