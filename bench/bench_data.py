@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +28,7 @@ def profile(categories, per_category: int, views: int, factory: str) -> None:
     stages = {"object": 0.0, "full shape": 0.0, "partial views": 0.0}
     resampled = 0
     n = 0
+    cpu = time.process_time()
     for cat in categories:
         for i in range(per_category):
             obj_seq, cloud_seq = shape_seed(0, cat, i).spawn(2)
@@ -44,10 +46,18 @@ def profile(categories, per_category: int, views: int, factory: str) -> None:
             stages["partial views"] += t3 - t2
             n += 1
     total = sum(stages.values())
-    print(f"one process, {n} shapes: {n / total:.1f} shapes/s")
+    cpu = time.process_time() - cpu
+    print(f"one process, {n} shapes: {n / total:.1f} shapes/s ({1e3 * cpu / n:.1f} ms CPU a shape: "
+          f"less sensitive than wall time to other jobs on the machine)")
     for k, v in stages.items():
         print(f"  {k:14s} {1e3 * v / n:7.1f} ms/shape ({100 * v / total:4.1f}%)")
     print(f"  views resampled (fewer than 2048 visible): {resampled} of {n * views}")
+
+
+def _cpu_with_children() -> float:
+    """CPU seconds used by this process and its finished children (the pool's workers)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def main() -> None:
@@ -66,12 +76,16 @@ def main() -> None:
         cfg = BuildConfig(Path(tmp) / "ds", args.shapes_per_category, views=args.views, categories=cats,
                           workers=args.workers, factory=args.factory, progress=False)
         t = time.perf_counter()
+        cpu = _cpu_with_children()
         build_dataset(cfg)
         dt = time.perf_counter() - t
+        cpu = _cpu_with_children() - cpu
     n = args.shapes_per_category * len(cats)
     rate = n / dt
     print(f"build_dataset, {args.workers} workers, {n} shapes (full + {args.views} views, both formats written): "
-          f"{rate:.1f} shapes/s; 10,000 shapes would take {10000 / rate / 60:.1f} min (target <= 10)")
+          f"{rate:.1f} shapes/s; 10,000 shapes would take {10000 / rate / 60:.1f} min (target <= 10); "
+          f"{1e3 * cpu / n:.1f} ms CPU a shape (workers and writer together), "
+          f"so about {args.workers * n / cpu:.1f} shapes/s on {args.workers} otherwise idle cores")
 
 
 if __name__ == "__main__":

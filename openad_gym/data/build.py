@@ -14,7 +14,6 @@ are streamed to the files in a fixed order, so memory stays flat however large t
 
 from __future__ import annotations
 
-import io
 import json
 import multiprocessing
 import os
@@ -160,12 +159,11 @@ class PickledListWriter:
         self._f.write(pickle.PROTO + bytes([PICKLE_PROTOCOL]) + pickle.EMPTY_LIST)
 
     def append(self, item: object) -> None:
-        buf = io.BytesIO()
-        pickler = pickle.Pickler(buf, protocol=PICKLE_PROTOCOL)
+        pickler = pickle.Pickler(self._f, protocol=PICKLE_PROTOCOL)
         pickler.fast = True  # no memo: the item stands alone in the stream
         pickler.dump(item)
-        data = buf.getvalue()
-        self._f.write(data[:-1] + pickle.APPEND)  # drop the item's STOP, append it to the list
+        self._f.seek(-1, os.SEEK_CUR)  # overwrite the item's STOP: append it to the list instead
+        self._f.write(pickle.APPEND)
 
     def close(self) -> None:
         self._f.write(pickle.STOP)
