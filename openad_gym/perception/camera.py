@@ -99,7 +99,7 @@ class _RayTable:
     """(H*W, 3) the unit directions."""
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=8)  # the base resolution stays; finer re-casts vary (each up to a few MB)
 def _ray_table(intrinsics: CameraIntrinsics) -> _RayTable:
     u = (np.arange(intrinsics.width) + 0.5 - intrinsics.cx) / intrinsics.fx
     v = (np.arange(intrinsics.height) + 0.5 - intrinsics.cy) / intrinsics.fy
