@@ -182,7 +182,9 @@ def plot_success(rows: list[GroupStats], path: Path | str, group: str = "goal") 
     ax.set_xticklabels(keys, rotation=60, ha="right", fontsize=8)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate (95% Wilson CI)")
-    ax.set_title(f"success per {group}")
+    titles = {"seen": "success on seen vs unseen goal phrases", "goal": "success per goal phrase",
+              "category": "success per object category", "overall": "overall success"}
+    ax.set_title(titles.get(group, f"success per {group}"))
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
