@@ -122,3 +122,20 @@ def test_fast_centres_scale_with_input_size():
     assert build_backbone("pointnet2", 1024).cfg.npoints == (512, 128)
     with pytest.raises(ValueError, match="npoints >= 64"):
         build_backbone("fast", 32)
+
+
+def test_ball_query_survives_bf16_autocast_and_empty_balls():
+    """Under bf16 autocast every ball still holds its centre; an empty ball takes its nearest point."""
+    from openad_gym.affordance.pointops import ball_query
+
+    g = torch.Generator().manual_seed(0)
+    xyz = torch.rand(2, 1024, 3, generator=g) * 2 - 1
+    centres = xyz[:, :64]
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        idx = ball_query(0.1, 32, xyz, centres)
+    assert int(idx.max()) < 1024
+    assert bool((idx == torch.arange(64)[None, :, None]).any(-1).all())  # each centre in its own ball
+    far = torch.full((1, 1, 3), 10.0)
+    idx = ball_query(0.1, 4, xyz[:1], far)
+    nearest = ((xyz[0] - far[0, 0]) ** 2).sum(-1).argmin()
+    assert bool((idx == nearest).all())

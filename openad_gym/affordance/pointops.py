@@ -73,11 +73,16 @@ def ball_query(radius: float, nsample: int, xyz: torch.Tensor, centres: torch.Te
     """
     n = xyz.shape[1]
     k = min(nsample, n)
-    d = square_distance(centres, xyz)
+    # Distances in float32 even under bf16 autocast: bf16 rounding of |a|^2 - 2ab + |b|^2 is
+    # coarser than a small ball's radius^2 and would leave balls empty.
+    with torch.autocast(xyz.device.type, enabled=False):
+        d = square_distance(centres.float(), xyz.float())
     ids = torch.arange(n, device=xyz.device).expand_as(d).clone()
     ids[d > radius ** 2] = n
     group = ids.topk(k, dim=-1, largest=False, sorted=True).values
-    first = group[..., :1].expand_as(group)
+    # An empty ball (possible only for a centre that is not a cloud point) takes its nearest point.
+    nearest = d.argmin(-1, keepdim=True)
+    first = torch.where(group[..., :1] == n, nearest, group[..., :1]).expand_as(group)
     group = torch.where(group == n, first, group)
     if k < nsample:
         group = torch.cat([group, group[..., :1].expand(*group.shape[:-1], nsample - k)], -1)
