@@ -49,6 +49,8 @@ def run_table(base: TrainConfig, variants: list[str], split: str = "test", progr
     for name in check_variants(variants):
         cfg = replace(base, out=str(out / name), **VARIANTS[name])
         summary = train(cfg)
+        if summary.get("interrupted"):  # a signal stopped training: keep the checkpoint, evaluate nothing
+            raise KeyboardInterrupt(f"{name}: training interrupted; rerun the same command to resume")
         det = AffordanceDetector.load(out / name / "best.pt")
         res = {"train": summary}
         label_sets = ["closed"] + ([] if cfg.head == "linear" else ["open"])
