@@ -22,8 +22,8 @@ from openad_gym.agents.policies import make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
-from openad_gym.envs.goals import Goal, resolve_goal_set
-from openad_gym.vocabulary import CATEGORIES, CATEGORY_AFFORDANCES
+from openad_gym.envs.goals import Goal, can_draw, resolve_goal_set, restrict_goals
+from openad_gym.vocabulary import CATEGORIES
 
 PERCEPTIONS = ("detector", "oracle")
 
@@ -73,11 +73,22 @@ def env_categories(env: gym.Env) -> tuple[str, ...]:
     return tuple(cats) if cats else CATEGORIES
 
 
-def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int, seed: int) -> list[EpisodePlan]:
-    """Cycle through the goals that some category carries; a random such category per episode."""
+def env_task_affordances(env: gym.Env) -> tuple[str, ...] | None:
+    """The affordances the env's task can be scored on (``None``: all of them)."""
+    return getattr(env.unwrapped, "task_affordances", None)
+
+
+def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int, seed: int,
+                  task_affordances: tuple[str, ...] | None = None) -> list[EpisodePlan]:
+    """Cycle through the goals the task can draw; a random category that carries each reachably.
+
+    Goals of affordances outside ``task_affordances``, or carried by no category where a gripper
+    can reach them (envs/goals.py ``UNREACHABLE``), are left out of the plan.
+    """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    usable = [g for g in goals if any(g.affordance in CATEGORY_AFFORDANCES[c] for c in categories)]
+    goals = restrict_goals(goals, task_affordances, "this env")
+    usable = [g for g in goals if any(can_draw(c, g.affordance) for c in categories)]
     if not usable:
         raise ValueError(
             f"no goal's affordance is carried by the env's categories {list(categories)}: "
@@ -88,7 +99,7 @@ def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int,
     plans = []
     for i in range(episodes):
         goal = usable[order[i % len(usable)]]
-        cats = [c for c in categories if goal.affordance in CATEGORY_AFFORDANCES[c]]
+        cats = [c for c in categories if can_draw(c, goal.affordance)]
         plans.append(EpisodePlan(i, seed + i, goal, cats[int(rng.integers(len(cats)))]))
     return plans
 
@@ -149,7 +160,7 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
         env = RecoverEnvErrors(make_env(s.env_id, kwargs))
         try:
             policy = policy_factory(env) if policy_factory else make_policy(s.policy, env, s.env_id, s.seed)
-            plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed)
+            plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env))
             bar = tqdm(plans, desc=f"{s.env_id} {policy.name[:30]} / {perception}", disable=not s.progress_bar)
             for plan in bar:
                 recorder = None

@@ -25,8 +25,8 @@ from gymnasium import spaces
 from openad_gym.control.ik import IKConfig, IKController
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import (LABEL_SETS, PERCEPTION_MODES, AffordancePerceiver, AffordanceView,
-                                             moved_since)
-from openad_gym.envs.goals import Goal, goals_for_category, resolve_goal_set
+                                             ground_truth_in_region, moved_since)
+from openad_gym.envs.goals import Goal, can_draw, goals_for_category, resolve_goal_set, restrict_goals
 from openad_gym.envs.ground_truth import GroundTruthRegion
 from openad_gym.envs.observations import ObservationBuilder, ObservationConfig, Proprio, RegionSummary, project_scores
 from openad_gym.envs.rewards import check_reward_mode
@@ -41,6 +41,7 @@ CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw")
 RENDER_MODES = ("rgb_array", "depth_array", "human")
 RESET_OPTIONS = ("category", "goal", "affordance", "object_params", "object_pose")
 MAX_REDRAWS = 20
+MIN_VISIBLE_GOAL_PIXELS = 8  # ground-truth goal pixels the reset view must hold (zoomed 96 x 96 view)
 
 
 @dataclass
@@ -73,7 +74,7 @@ class EnvConfig:
     render_size: tuple[int, int] = (320, 240)
     render_mask: bool = True  # overlay the predicted affordance mask on rgb_array frames
     ik_iterations: int = 1  # mink iterations a step (2 tracks no better at 20 Hz and costs 15% more)
-    reachable_goals: bool = True  # redraw a drawn episode whose goal region a top-down finger cannot reach
+    reachable_goals: bool = True  # redraw a drawn episode whose goal region no finger can reach or the camera cannot see
     scene: SceneConfig | None = None
 
     def __post_init__(self) -> None:
@@ -126,6 +127,8 @@ class OpenADBaseEnv(gymnasium.Env):
     """Robot + one object + a text goal; perception at reset, end-effector control at 20 Hz."""
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
+    task_affordances: tuple[str, ...] | None = None
+    """The affordances this task can be scored on (``None``: all); goal sets are cut down to them."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
@@ -135,7 +138,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self.scene_cfg = cfg.scene or SceneConfig()
         self.dt = self.scene_cfg.control_dt
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-        self.goals = resolve_goal_set(cfg.goal_set)
+        self.goals = restrict_goals(resolve_goal_set(cfg.goal_set), self.task_affordances, type(self).__name__)
         self._category_goals = {c: goals_for_category(self.goals, c) for c in cfg.categories}
         self._drawable = tuple(c for c in cfg.categories if self._category_goals[c])
         if not self._drawable:
@@ -198,25 +201,38 @@ class OpenADBaseEnv(gymnasium.Env):
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option {unknown[0]!r}; known: {', '.join(RESET_OPTIONS)}")
-        fixed = any(k in options for k in ("category", "goal", "affordance", "object_params"))
+        # A drawn instance or pose whose goal region no finger can reach is drawn again (category
+        # and goal stay as the options fix them); an instance fixed to the last detail is kept.
+        fixed = "object_params" in options and "object_pose" in options
         tries = 1 if fixed or not self.cfg.reachable_goals else MAX_REDRAWS
-        for attempt in range(tries):
+        for _ in range(tries):
             self._build_episode(options)
-            if len(self.episode.reachable) > 0:
+            self._camera_model = None  # cameras bind to the model, which set_object replaced
+            self._n_perceptions = 0
+            self._perceive()
+            if self._goal_observable():
                 break
-        self._camera_model = None  # cameras bind to the model, which set_object replaced
         self._reader = ContactReader(self.scene.model, self._finger_geoms(), list(self.scene.object_geom_ids),
                                      self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
         self._steps = 0
-        self._n_perceptions = 0
         self._bad_qacc = int(self.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
-        self._perceive()
         self._reset_task()
         contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
         obs = self._observation(contacts)
         self._last_obs = obs
         info = self._info(contacts, success=False, failure=None)
         return obs, info
+
+    def _goal_observable(self) -> bool:
+        """The goal region can be reached by a finger and the camera sees at least a few of its pixels.
+
+        Without both, no perception could find the goal and no policy touch it: such drawn
+        episodes are drawn again (``reachable_goals``).
+        """
+        if len(self.episode.reachable) == 0:
+            return False
+        seen = ground_truth_in_region(self.view, self.episode.obj, self.episode.goal.affordance)
+        return int(seen.sum()) >= MIN_VISIBLE_GOAL_PIXELS
 
     def _build_episode(self, options: dict) -> None:
         """Draw (or take from ``options``) category, goal, instance and pose; build the scene."""
@@ -269,9 +285,11 @@ class OpenADBaseEnv(gymnasium.Env):
         else:
             goal = None
         if category is None:  # draw a category that carries the goal's affordance
-            pool = [c for c in self.cfg.categories if affordance in CATEGORY_AFFORDANCES[c]]
+            pool = [c for c in self.cfg.categories if can_draw(c, affordance)]
             if not pool:
-                raise ValueError(f"no category in {self.cfg.categories} carries affordance {affordance!r}")
+                raise ValueError(
+                    f"no category in {self.cfg.categories} carries affordance {affordance!r} where a gripper can reach it"
+                )
             category = pool[int(self.np_random.integers(len(pool)))]
         if goal is None:
             pool = self._category_goals.get(category) or goals_for_category(self.goals, category)
@@ -280,6 +298,11 @@ class OpenADBaseEnv(gymnasium.Env):
             if not pool:
                 raise ValueError(f"the goal set has no goal for category {category!r}")
             goal = pool[int(self.np_random.integers(len(pool)))]
+        if self.task_affordances is not None and goal.affordance not in self.task_affordances:
+            raise ValueError(
+                f"goal {goal.phrase!r} ({goal.affordance}) is not a {type(self).__name__} goal: its affordance "
+                f"must be one of {', '.join(self.task_affordances)}"
+            )
         if goal.affordance not in CATEGORY_AFFORDANCES[category]:
             raise ValueError(
                 f"goal {goal.phrase!r} ({goal.affordance}) cannot be scored on a {category}: "
@@ -463,6 +486,7 @@ class OpenADBaseEnv(gymnasium.Env):
             "region_size": float(self.region.size),
             "object_visible": bool(self.view.visible),
             "goal_reachable": bool(len(ep.reachable) > 0),
+            "goal_observable": self._goal_observable(),
             **self._task_info(),
         }
 

@@ -90,7 +90,31 @@ def resolve_goal_set(goal_set: str | list[Goal] | list[tuple[str, str]]) -> list
     return goals
 
 
+UNREACHABLE: frozenset[tuple[str, str]] = frozenset({("Hat", "wear"), ("Microwave", "contain")})
+"""(category, affordance) pairs no gripper can touch as the object rests on the table: the
+inside of a hat lying crown-up, the inside of a microwave behind its closed door. Measured with
+the env's own reachability check (``GroundTruthRegion.reachable``): 0 of 8 instances each, where
+every other tabletop pair passes in 3-8 of 8 (tests/test_env_goals.py re-measures it)."""
+
+
+def can_draw(category: str, affordance: str) -> bool:
+    """Whether an episode may pair this category with this affordance: it carries it, reachably."""
+    return affordance in CATEGORY_AFFORDANCES[category] and (category, affordance) not in UNREACHABLE
+
+
 def goals_for_category(goals: list[Goal], category: str) -> list[Goal]:
-    """The goals whose affordance the category carries (the ones an episode can be scored on)."""
-    affs = CATEGORY_AFFORDANCES[category]
-    return [g for g in goals if g.affordance in affs]
+    """The goals an episode on this category can be scored on (carried and reachable)."""
+    return [g for g in goals if can_draw(category, g.affordance)]
+
+
+def restrict_goals(goals: list[Goal], affordances: tuple[str, ...] | None, task: str) -> list[Goal]:
+    """The goals whose affordance is one of the task's (``None``: every affordance)."""
+    if affordances is None:
+        return goals
+    kept = [g for g in goals if g.affordance in affordances]
+    if not kept:
+        raise ValueError(
+            f"{task}: none of the goals {[g.phrase for g in goals]} names an affordance it can be "
+            f"scored on ({', '.join(affordances)})"
+        )
+    return kept

@@ -1,5 +1,9 @@
 """OpenADGrasp-v0: grasp the object at the region the text goal names and lift it.
 
+Goals: only the affordances a parallel gripper takes hold of (``GRASP_AFFORDANCES``: handles,
+bodies, rims, caps, bag handles); "grasp the display" or "grasp the blade edge" names no grasp,
+so goal sets are cut down to these (a goal of another affordance is a clear error).
+
 Success: both pads touch the object with pad contacts in the goal region (ground-truth score at
 least 0.5), the object is at least 5 cm above where it rested, and that has lasted 0.5 s.
 Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
@@ -12,8 +16,14 @@ from openad_gym.envs.rewards import GraspTerms, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count, world_to_object
 
 
+GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "wrap_grasp", "lift", "openable", "pourable")
+"""What a Grasp goal may name: the regions a two-pad pinch or wrap can close on and lift by."""
+
+
 class OpenADGraspEnv(OpenADBaseEnv):
     """Grasp and lift at the goal region (keywords: :class:`~openad_gym.envs.base.EnvConfig`)."""
+
+    task_affordances = GRASP_AFFORDANCES
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)

@@ -98,3 +98,14 @@ def test_goal_file_with_custom_phrases(tmp_path):
     assert {r.goal for r in res.records} == {"pick up the mug by the handle", "fill it"}
     assert not any(r.seen for r in res.records)
     assert np.mean([r.success for r in res.records]) == 1.0
+
+
+def test_plan_leaves_out_unreachable_pairs_and_other_tasks_goals():
+    from openad_gym.vocabulary import TABLETOP_CATEGORIES
+
+    plans = plan_episodes(training_goals(), TABLETOP_CATEGORIES, 200, seed=0)
+    assert "wear" not in {p.goal.phrase for p in plans}  # only a hat carries it, inside the crown
+    assert not any(p.category == "Microwave" and p.goal.affordance == "contain" for p in plans)
+    grasp = plan_episodes(training_goals(), TABLETOP_CATEGORIES, 50, seed=0,
+                          task_affordances=("grasp", "wrap_grasp", "lift", "openable", "pourable"))
+    assert {p.goal.phrase for p in grasp} == {"grasp", "wrap_grasp", "lift", "openable", "pourable"}

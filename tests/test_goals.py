@@ -64,3 +64,22 @@ def test_goals_for_category_keeps_only_its_affordances():
     mug = goals_for_category(resolve_goal_set("all"), "Mug")
     assert {g.affordance for g in mug} == {"contain", "pourable", "wrap_grasp", "grasp"}
     assert {g.phrase for g in mug} >= {"grasp", "grab", "pour", "wrap"}
+
+
+def test_unreachable_pairs_are_never_drawn():
+    from openad_gym.envs.goals import UNREACHABLE, can_draw
+
+    assert ("Hat", "wear") in UNREACHABLE and not can_draw("Hat", "wear")
+    assert can_draw("Hat", "grasp") and not can_draw("Hat", "cut")
+    hat_goals = {g.affordance for g in goals_for_category(training_goals(), "Hat")}
+    assert hat_goals == {"grasp"}
+
+
+def test_restrict_goals_to_a_task():
+    from openad_gym.envs.goals import restrict_goals
+
+    kept = restrict_goals(synonym_goals(), ("grasp", "pourable"), "Grasp")
+    assert [g.phrase for g in kept] == ["grab", "pour"]
+    assert restrict_goals(training_goals(), None, "Touch") == training_goals()
+    with pytest.raises(ValueError, match="none of the goals .*'display'.*grasp, pourable"):
+        restrict_goals([Goal("display", "display", True)], ("grasp", "pourable"), "Grasp")

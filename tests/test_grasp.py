@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch
 
 import openad_gym  # noqa: F401
@@ -82,3 +83,16 @@ def test_hold_timer_needs_uninterrupted_lifted_grasp():
     assert not t.update(True, 0.04)  # dropped below 5 cm: the timer restarts
     assert t.held_for == 0.0
     assert not t.update(False, 0.2)
+
+
+def test_grasp_goals_are_the_graspable_affordances():
+    from openad_gym.envs.grasp import GRASP_AFFORDANCES
+
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, goal_set="all")
+    assert {g.affordance for g in env.unwrapped.goals} == set(GRASP_AFFORDANCES)
+    for s in range(6):
+        env.reset(seed=s)
+        assert env.unwrapped.episode.goal.affordance in GRASP_AFFORDANCES
+    with pytest.raises(ValueError, match="'press' .* not a OpenADGraspEnv goal"):
+        env.reset(seed=0, options={"category": "Keyboard", "affordance": "press", "goal": "press"})
+    env.close()

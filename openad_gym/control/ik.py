@@ -61,7 +61,7 @@ class IKConfig:
     collision_avoidance: bool = True
     collision_geoms: tuple[str, ...] = GRIPPER_GEOMS + ("link7_col", "link6_col")
     obstacle_geoms: tuple[str, ...] = ("table_top",)
-    min_distance: float = 0.003  # m, kept between the gripper and the tabletop
+    min_distance: float = 0.001  # m, kept between the gripper and the tabletop (a knife blade is 1.6 mm thick)
     collision_gain: float = 0.5  # fraction of the remaining gap (beyond min_distance) one step may close
     detection_distance: float = 0.08  # m, pairs closer than this become constraints (> one step of tool travel)
     workspace_lo: tuple[float, float, float] = (0.25, -0.55, 0.0)
