@@ -37,7 +37,10 @@ from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import make_depth_camera
 from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, TABLETOP_CATEGORIES, check_category
 
-CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw")
+CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw", "pd_ee_delta_pos_yaw_grasp")
+GRASP_PRIMITIVE = "pd_ee_delta_pos_yaw_grasp"
+"""Grasp only: move and turn with the gripper open; the last action entry > 0 runs the scripted
+close-lift-hold primitive (envs/grasp.py)."""
 RENDER_MODES = ("rgb_array", "depth_array", "human")
 RESET_OPTIONS = ("category", "goal", "affordance", "object_params", "object_pose")
 MAX_REDRAWS = 20
@@ -49,7 +52,7 @@ class EnvConfig:
     """Every ``gymnasium.make`` keyword of the OpenAD envs (ManiSkill3-style mode keywords first)."""
 
     obs_mode: str = "state"  # "state" | "depth" | "pointcloud"
-    control_mode: str = "pd_ee_delta_pos"  # or "pd_ee_delta_pos_yaw" (5-d action with a yaw rate)
+    control_mode: str = "pd_ee_delta_pos"  # or "pd_ee_delta_pos_yaw" (+ yaw rate), "pd_ee_delta_pos_yaw_grasp"
     reward_mode: str = "dense"  # "dense" | "sparse"
     perception: str = "detector"  # "detector" (shipped checkpoint) | "oracle" (ground-truth labels)
     detector: Any = None  # a loaded AffordanceDetector (overrides ``checkpoint``)
@@ -128,6 +131,7 @@ class OpenADBaseEnv(gymnasium.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
     task_affordances: tuple[str, ...] | None = None
+    has_grasp_primitive = False
     """The affordances this task can be scored on (``None``: all); goal sets are cut down to them."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
@@ -155,7 +159,10 @@ class OpenADBaseEnv(gymnasium.Env):
         table_centre = np.array([*self.scene_cfg.table_center, self.scene_cfg.table_top_z])
         self.obs_builder = ObservationBuilder(self.obs_cfg, table_centre)
         self.observation_space = self.obs_builder.space
-        n_act = 5 if cfg.control_mode == "pd_ee_delta_pos_yaw" else 4
+        if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
+            raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
+                             f"use one of {CONTROL_MODES[:2]}")
+        n_act = 4 if cfg.control_mode == "pd_ee_delta_pos" else 5
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
 
         self.scene = Scene(self.scene_cfg)
@@ -364,7 +371,7 @@ class OpenADBaseEnv(gymnasium.Env):
             contacts = self._reader.read(self.scene.data, ep.obj, ep.goal.affordance)
             success, reward = self._evaluate(contacts)
             obj_pos, obj_mat = self._object_pose()
-            if moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle):
+            if self._moved_since_view(obj_pos, obj_mat):
                 self._perceive()
             obs = self._observation(contacts)
             self._last_obs = obs
@@ -374,6 +381,9 @@ class OpenADBaseEnv(gymnasium.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
+
+    def _moved_since_view(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> bool:
+        return moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle)
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64).ravel()
@@ -389,16 +399,21 @@ class OpenADBaseEnv(gymnasium.Env):
         target = self._target + cfg.max_delta * a[:3]
         self._target = np.clip(target, tcp - cfg.target_clip, tcp + cfg.target_clip)
         yaw = None
-        if cfg.control_mode == "pd_ee_delta_pos_yaw":
+        if cfg.control_mode != "pd_ee_delta_pos":
             self._yaw_target = float(self._yaw_target + cfg.max_yaw_delta * a[3])
             yaw_now = self._tcp_yaw()
             gap = (self._yaw_target - yaw_now + math.pi) % (2 * math.pi) - math.pi
             self._yaw_target = yaw_now + float(np.clip(gap, -4 * cfg.max_yaw_delta, 4 * cfg.max_yaw_delta))
             yaw = self._yaw_target
-        clip = self.controller.set_target(self._target, yaw=yaw)
+        opening = MAX_OPENING if cfg.control_mode == GRASP_PRIMITIVE else MAX_OPENING * (1.0 - a[-1]) / 2.0
+        self._drive(self._target, yaw, opening)
+
+    def _drive(self, target: np.ndarray, yaw: float | None, opening: float) -> None:
+        """One control period toward a tool-centre target (world), yaw and gripper opening (m)."""
+        clip = self.controller.set_target(target, yaw=yaw)
         self._target = clip.applied
-        scene.gripper.set_opening(scene.data, MAX_OPENING * (1.0 - a[-1]) / 2.0)
-        scene.step(self.controller.compute(scene.data))
+        self.scene.gripper.set_opening(self.scene.data, opening)
+        self.scene.step(self.controller.compute(self.scene.data))
 
     def _check_failure(self) -> str | None:
         d = self.scene.data

@@ -7,13 +7,33 @@ so goal sets are cut down to these (a goal of another affordance is a clear erro
 Success: both pads touch the object with pad contacts in the goal region (ground-truth score at
 least 0.5), the object is at least 5 cm above where it rested, and that has lasted 0.5 s.
 Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
+
+``control_mode="pd_ee_delta_pos_yaw_grasp"`` (design.md section 7's grasp primitive): the policy
+moves and turns the open gripper (``dx, dy, dz, dyaw``) and decides when to grasp (last entry
+> 0). The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
+control periods, lift ``PRIMITIVE_LIFT`` m, hold until success or ``PRIMITIVE_HOLD_STEPS`` more
+periods. A failed grasp opens, rises and hands control back; the ``MAX_GRASP_ATTEMPTS``-th
+failure ends the episode (truncated, ``info["failure"] = "grasp_attempts_used"``). Reward
+there: minus the tool-centre distance to the region each step, +10 on success.
 """
 
 from __future__ import annotations
 
-from openad_gym.envs.base import OpenADBaseEnv
-from openad_gym.envs.rewards import GraspTerms, grasp_reward
+import numpy as np
+
+from openad_gym.control.robot import MAX_OPENING
+from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
+from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count, world_to_object
+
+PRIMITIVE_CLOSE_STEPS = 8  # control periods (0.4 s) to close on the object
+PRIMITIVE_LIFT = 0.08  # m the primitive raises the tool centre
+PRIMITIVE_LIFT_STEPS = 10  # control periods of the lift
+PRIMITIVE_HOLD_STEPS = 14  # control periods it may hold after the lift (success needs 10)
+PRIMITIVE_RELEASE_STEPS = 6  # control periods to open and rise after a failed grasp
+MAX_GRASP_ATTEMPTS = 3
+PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width the pads closed to
+GRASP_YAW_FREE = True
 
 
 GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "wrap_grasp", "lift", "openable", "pourable")
@@ -24,10 +44,70 @@ class OpenADGraspEnv(OpenADBaseEnv):
     """Grasp and lift at the goal region (keywords: :class:`~openad_gym.envs.base.EnvConfig`)."""
 
     task_affordances = GRASP_AFFORDANCES
+    has_grasp_primitive = True
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)
         self._terms: GraspTerms | None = None
+        self._attempts = 0
+
+    def step(self, action):
+        if self.cfg.control_mode != GRASP_PRIMITIVE or self.episode is None:
+            return super().step(action)
+        a = self._check_action(action)
+        if a[-1] <= 0.0:
+            return super().step(action)
+        return self._grasp_primitive()
+
+    def _grasp_primitive(self):
+        """Close, lift and hold where the tool is (one env step); release and go on on failure."""
+        self._attempts += 1
+        self._steps += 1
+        start = self.scene.tcp_pos.copy()
+        yaw = None if GRASP_YAW_FREE else self._yaw_target
+        reward_start = -self.tcp_distance() if self.cfg.reward_mode == "dense" else 0.0
+        success, failure, contacts = False, None, Contacts()
+        self._tracker.reset()
+        plan = ([(start, 0.0)] * PRIMITIVE_CLOSE_STEPS
+                + [(start + [0.0, 0.0, PRIMITIVE_LIFT * (k + 1) / PRIMITIVE_LIFT_STEPS], 0.0)
+                   for k in range(PRIMITIVE_LIFT_STEPS)]
+                + [(start + [0.0, 0.0, PRIMITIVE_LIFT], 0.0)] * PRIMITIVE_HOLD_STEPS)
+        squeeze = 0.0
+        for k, (target, opening) in enumerate(plan):
+            if k == PRIMITIVE_CLOSE_STEPS:  # from now on squeeze a little inside the closed width
+                squeeze = max(self.scene.gripper.opening(self.scene.data) - PRIMITIVE_SQUEEZE, 0.0)
+            self._drive(target, yaw, opening if k < PRIMITIVE_CLOSE_STEPS else squeeze)
+            failure = self._check_failure()
+            if failure is not None:
+                break
+            contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
+            success, _ = self._evaluate(contacts)
+            if success:
+                break
+        if not success and failure is None:
+            for k in range(PRIMITIVE_RELEASE_STEPS):
+                self._drive(start + [0.0, 0.0, PRIMITIVE_LIFT], yaw, MAX_OPENING)
+            failure = self._check_failure()
+            if failure is None and self._attempts >= MAX_GRASP_ATTEMPTS:
+                failure = "grasp_attempts_used"
+            self._tracker.reset()
+            self._target = self.scene.tcp_pos
+        if failure != "unstable_simulation":
+            contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
+            self._evaluate(contacts)
+            obj_pos, obj_mat = self._object_pose()
+            if self._moved_since_view(obj_pos, obj_mat):
+                self._perceive()
+            obs = self._observation(contacts)
+            self._last_obs = obs
+        else:
+            obs = {k: np.array(v, copy=True) for k, v in self._last_obs.items()}
+        reward = grasp_primitive_reward(self.cfg.reward_mode, reward_start, success)
+        terminated = bool(success and self.cfg.terminate_on_success)
+        info = self._info(contacts, success, failure)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, failure is not None and not terminated, info
 
     def tcp_distance(self) -> float:
         """Distance (m) from the tool centre (between the pads) to the ground-truth goal region."""
@@ -48,12 +128,14 @@ class OpenADGraspEnv(OpenADBaseEnv):
         holding = grasped and gain >= self._tracker.lift
         self._terms = GraspTerms(distance=self.tcp_distance(), pads_touching=pads, grasped=grasped,
                                  height_gain=gain, holding=holding, success=success)
+        if self.cfg.control_mode == GRASP_PRIMITIVE:
+            return success, grasp_primitive_reward(self.cfg.reward_mode, -self._terms.distance, success)
         return success, grasp_reward(self.cfg.reward_mode, self._terms)
 
     def _task_info(self) -> dict:
         t = self._terms
         if t is None:
             return {"distance": self.tcp_distance(), "height_gain": self.height_gain(), "grasped": False,
-                    "held_for": 0.0}
+                    "held_for": 0.0, "grasp_attempts": self._attempts}
         return {"distance": t.distance, "height_gain": t.height_gain, "grasped": t.grasped,
-                "held_for": self._tracker.held_for}
+                "held_for": self._tracker.held_for, "grasp_attempts": self._attempts}

@@ -13,6 +13,10 @@ always pays more than an earlier one:
 - lift: up to 2 for raising the object (while grasped in the region) toward ``LIFT_HEIGHT``;
 - hold: ``HOLD_BONUS`` each step the lifted grasp lasts, and ``SUCCESS_BONUS`` on success.
 
+Grasp primitive (``control_mode="pd_ee_delta_pos_yaw_grasp"``): minus the tool-centre distance
+to the region each step plus the success bonus, Touch-style: ending an episode early never pays,
+so the policy gains nothing by grasping before it is in place.
+
 Sparse: 1 on a success step, 0 otherwise.
 """
 
@@ -76,3 +80,10 @@ def grasp_reward(mode: str, t: GraspTerms) -> float:
     if t.success:
         reward += SUCCESS_BONUS
     return reward
+
+
+def grasp_primitive_reward(mode: str, minus_distance: float, success: bool) -> float:
+    """Grasp reward of one step under the grasp primitive (see the module doc)."""
+    if mode == "sparse":
+        return float(success)
+    return minus_distance + (SUCCESS_BONUS if success else 0.0)

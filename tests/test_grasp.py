@@ -96,3 +96,50 @@ def test_grasp_goals_are_the_graspable_affordances():
     with pytest.raises(ValueError, match="'press' .* not a OpenADGraspEnv goal"):
         env.reset(seed=0, options={"category": "Keyboard", "affordance": "press", "goal": "press"})
     env.close()
+
+
+def primitive_grasp(env, grasp_z: float, max_moves: int = 120):
+    """Under the grasp primitive: go over the centre with the open gripper, down, then trigger."""
+    base = env.unwrapped
+    pos, mat = base.object_pose()
+    lo, hi = base.episode.obj.bounds()
+    centre = pos + mat @ ((np.asarray(lo) + np.asarray(hi)) / 2.0)
+    grasp = np.array([centre[0], centre[1], pos[2] + max(grasp_z, hi[2] - 0.045)])
+    rewards = []
+    for target in (np.array([*centre[:2], pos[2] + hi[2] + 0.12]), grasp):
+        for _ in range(max_moves):
+            a = tip_action(base, base.scene.tcp_pos, target, 0.0)
+            _, r, *_ = env.step(np.array([*a[:3], 0.0, -1.0], dtype=np.float32))
+            rewards.append(r)
+            if np.linalg.norm(base.scene.tcp_pos - target) < 0.006:
+                break
+    obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
+    return rewards, r, term, trunc, info
+
+
+def test_grasp_primitive_closes_lifts_and_holds_in_one_step():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp")
+    assert env.action_space.shape == (5,)
+    env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
+    rewards, r, term, trunc, info = primitive_grasp(env, neck_height(env))
+    assert all(x <= 0 for x in rewards)  # moving pays minus the distance, never a bonus
+    assert info["is_success"] and term and not trunc, {k: info[k] for k in ("grasped", "height_gain", "held_for")}
+    assert r > 9.0 and info["grasp_attempts"] == 1 and info["height_gain"] >= 0.05
+    env.close()
+
+
+def test_failed_primitive_grasps_release_and_end_the_episode_after_three():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp")
+    env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
+    for k in range(3):  # grasping the air, high above the bottle
+        obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
+        assert not info["is_success"] and not term and info["grasp_attempts"] == k + 1
+        assert obs["gripper"][0] > 0.9  # opened again
+        assert trunc == (k == 2)
+    assert info["failure"] == "grasp_attempts_used"
+    env.close()
+
+
+def test_grasp_primitive_is_for_grasp_only():
+    with pytest.raises(ValueError, match="for OpenADGrasp-v0 only"):
+        gym.make("OpenADTouch-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp")
