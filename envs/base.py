@@ -179,6 +179,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self._last_obs: dict[str, np.ndarray] | None = None
         self._steps = 0
         self._n_perceptions = 0
+        self._observable = False
 
     # Construction helpers ------------------------------------------------------------------------
     def _load_detector(self):
@@ -217,7 +218,8 @@ class OpenADBaseEnv(gymnasium.Env):
             self._camera_model = None  # cameras bind to the model, which set_object replaced
             self._n_perceptions = 0
             self._perceive()
-            if self._goal_observable():
+            self._observable = self._goal_observable()
+            if self._observable:
                 break
         self._reader = ContactReader(self.scene.model, self._finger_geoms(), list(self.scene.object_geom_ids),
                                      self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
@@ -501,7 +503,7 @@ class OpenADBaseEnv(gymnasium.Env):
             "region_size": float(self.region.size),
             "object_visible": bool(self.view.visible),
             "goal_reachable": bool(len(ep.reachable) > 0),
-            "goal_observable": self._goal_observable(),
+            "goal_observable": self._observable,  # judged at reset
             **self._task_info(),
         }
 

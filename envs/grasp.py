@@ -1,8 +1,11 @@
 """OpenADGrasp-v0: grasp the object at the region the text goal names and lift it.
 
-Goals: only the affordances a parallel gripper takes hold of (``GRASP_AFFORDANCES``: handles,
-bodies, rims, caps, bag handles); "grasp the display" or "grasp the blade edge" names no grasp,
-so goal sets are cut down to these (a goal of another affordance is a clear error).
+Goals: only the affordances the top-down parallel gripper can take hold of (``GRASP_AFFORDANCES``:
+handles, caps and lids, rims, bag handles). "Grasp the display" or "grasp the blade" names no
+grasp, and ``wrap_grasp`` (a bottle's, vase's or mug's body) is out of reach of a top-down pinch:
+the fingers are 6.5 cm long and open 8.5 cm, so they neither reach a bottle's body past its
+shoulder nor span a mug (the scripted baseline took 0 of 10 such goals). Goal sets are cut down
+to these affordances; a goal of another one is a clear error.
 
 Success: both pads touch the object with pad contacts in the goal region (ground-truth score at
 least 0.5), the object is at least 5 cm above where it rested, and that has lasted 0.5 s.
@@ -36,8 +39,8 @@ PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width th
 GRASP_YAW_FREE = True
 
 
-GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "wrap_grasp", "lift", "openable", "pourable")
-"""What a Grasp goal may name: the regions a two-pad pinch or wrap can close on and lift by."""
+GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "lift", "openable", "pourable")
+"""What a Grasp goal may name: the regions a top-down two-pad pinch can close on and lift by."""
 
 
 class OpenADGraspEnv(OpenADBaseEnv):

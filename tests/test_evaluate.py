@@ -107,5 +107,5 @@ def test_plan_leaves_out_unreachable_pairs_and_other_tasks_goals():
     assert "wear" not in {p.goal.phrase for p in plans}  # only a hat carries it, inside the crown
     assert not any(p.category == "Microwave" and p.goal.affordance == "contain" for p in plans)
     grasp = plan_episodes(training_goals(), TABLETOP_CATEGORIES, 50, seed=0,
-                          task_affordances=("grasp", "wrap_grasp", "lift", "openable", "pourable"))
-    assert {p.goal.phrase for p in grasp} == {"grasp", "wrap_grasp", "lift", "openable", "pourable"}
+                          task_affordances=("grasp", "lift", "openable", "pourable"))
+    assert {p.goal.phrase for p in grasp} == {"grasp", "lift", "openable", "pourable"}

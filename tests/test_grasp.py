@@ -65,7 +65,9 @@ def test_grasping_the_neck_and_lifting_succeeds():
 
 def test_grasping_outside_the_goal_region_is_no_success():
     env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, terminate_on_success=False)
-    # the goal is the body (wrap_grasp), the fingers take the neck
+    # the goal is the body (wrap_grasp, not a Grasp goal: lifted here only to test the success
+    # check), the fingers take the neck
+    env.unwrapped.task_affordances = None
     env.reset(seed=3, options={"category": "Bottle", "goal": "wrap_grasp", "object_pose": (0.6, 0.0, 0.0)})
     infos = scripted_grasp(env, neck_height(env))
     assert max(i["height_gain"] for i in infos) >= 0.05  # it was lifted ...
@@ -95,6 +97,8 @@ def test_grasp_goals_are_the_graspable_affordances():
         assert env.unwrapped.episode.goal.affordance in GRASP_AFFORDANCES
     with pytest.raises(ValueError, match="'press' .* not a OpenADGraspEnv goal"):
         env.reset(seed=0, options={"category": "Keyboard", "affordance": "press", "goal": "press"})
+    with pytest.raises(ValueError, match="'wrap' .* not a OpenADGraspEnv goal"):
+        env.reset(seed=0, options={"category": "Bottle", "goal": "wrap"})
     env.close()
 
 
