@@ -15,9 +15,10 @@ Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
 moves and turns the open gripper (``dx, dy, dz, dyaw``) and decides when to grasp (last entry
 > 0). The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
 control periods, lift ``PRIMITIVE_LIFT`` m, hold until success or ``PRIMITIVE_HOLD_STEPS`` more
-periods. A failed grasp opens, rises and hands control back; the ``MAX_GRASP_ATTEMPTS``-th
-failure ends the episode (truncated, ``info["failure"] = "grasp_attempts_used"``). Reward
-there: minus the tool-centre distance to the region each step, +10 on success.
+periods. A failed grasp opens, rises, costs ``FAILED_GRASP_PENALTY`` and hands control back;
+after ``MAX_GRASP_ATTEMPTS`` failures the primitive is spent (triggers are ignored) and the
+episode runs on to its time limit, so failing never ends an episode early. Reward there: minus
+the tool-centre distance to the region each step, +10 on success.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ PRIMITIVE_LIFT_STEPS = 10  # control periods of the lift
 PRIMITIVE_HOLD_STEPS = 14  # control periods it may hold after the lift (success needs 10)
 PRIMITIVE_RELEASE_STEPS = 6  # control periods to open and rise after a failed grasp
 MAX_GRASP_ATTEMPTS = 3
+FAILED_GRASP_PENALTY = 0.5
 PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width the pads closed to
 GRASP_YAW_FREE = True
 
@@ -58,7 +60,7 @@ class OpenADGraspEnv(OpenADBaseEnv):
         if self.cfg.control_mode != GRASP_PRIMITIVE or self.episode is None:
             return super().step(action)
         a = self._check_action(action)
-        if a[-1] <= 0.0:
+        if a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
             return super().step(action)
         return self._grasp_primitive()
 
@@ -91,8 +93,6 @@ class OpenADGraspEnv(OpenADBaseEnv):
             for k in range(PRIMITIVE_RELEASE_STEPS):
                 self._drive(start + [0.0, 0.0, PRIMITIVE_LIFT], yaw, MAX_OPENING)
             failure = self._check_failure()
-            if failure is None and self._attempts >= MAX_GRASP_ATTEMPTS:
-                failure = "grasp_attempts_used"
             self._tracker.reset()
             self._target = self.scene.tcp_pos
         if failure != "unstable_simulation":
@@ -106,6 +106,8 @@ class OpenADGraspEnv(OpenADBaseEnv):
         else:
             obs = {k: np.array(v, copy=True) for k, v in self._last_obs.items()}
         reward = grasp_primitive_reward(self.cfg.reward_mode, reward_start, success)
+        if not success and self.cfg.reward_mode == "dense":
+            reward -= FAILED_GRASP_PENALTY
         terminated = bool(success and self.cfg.terminate_on_success)
         info = self._info(contacts, success, failure)
         if self.render_mode == "human":

@@ -132,15 +132,19 @@ def test_grasp_primitive_closes_lifts_and_holds_in_one_step():
     env.close()
 
 
-def test_failed_primitive_grasps_release_and_end_the_episode_after_three():
+def test_failed_primitive_grasps_release_cost_and_are_spent_after_three():
     env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp")
     env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
-    for k in range(3):  # grasping the air, high above the bottle
+    for k in range(4):  # grasping the air, high above the bottle
+        distance = env.unwrapped.tcp_distance()
         obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
-        assert not info["is_success"] and not term and info["grasp_attempts"] == k + 1
+        assert not info["is_success"] and not term and not trunc
+        assert info["grasp_attempts"] == min(k + 1, 3)
         assert obs["gripper"][0] > 0.9  # opened again
-        assert trunc == (k == 2)
-    assert info["failure"] == "grasp_attempts_used"
+        if k < 3:
+            assert r == pytest.approx(-distance - 0.5)
+        else:  # spent: a plain move step that pays minus the distance
+            assert -0.5 < r < 0.0
     env.close()
 
 
