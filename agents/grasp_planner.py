@@ -102,11 +102,13 @@ def complete_by_symmetry(points: np.ndarray, scores: np.ndarray, centre: np.ndar
 
 def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.ndarray,
                max_candidates: int = 48, seed: int = 0, n_seen: int | None = None,
-               geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
+               geom: GripperGeometry = GripperGeometry(), exclude: list[np.ndarray] | None = None,
+               exclusion: float = 0.02) -> GraspPlan:
     """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``.
 
     Grasp centres are drawn from the first ``n_seen`` points (the ones the camera saw; the rest,
-    e.g. a mirrored back, only count as obstacles and as part width).
+    e.g. a mirrored back, only count as obstacles and as part width). Centres within
+    ``exclusion`` (m, horizontally) of a point of ``exclude`` (grasps already tried) are skipped.
     """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
@@ -114,7 +116,10 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
     rng = np.random.default_rng(seed)
     best: GraspPlan | None = None
     best_key = (-1.0,)
+    tried = np.asarray(exclude, dtype=float).reshape(-1, 3) if exclude else np.zeros((0, 3))
     for c in _candidates(points[:n_seen], scores[:n_seen], max_candidates, rng):
+        if len(tried) and np.min(np.linalg.norm(tried[:, :2] - c[:2], axis=1)) < exclusion:
+            continue
         column = np.linalg.norm(points[:, :2] - c[:2], axis=1) < 0.015
         top = float(points[column, 2].max()) if column.any() else float(c[2])
         for depth in (0.012, 0.024):

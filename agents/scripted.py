@@ -11,7 +11,9 @@ top-K points in the gripper frame). Then:
 - **Grasp**: a top-down grasp on the region (:func:`plan_grasp`: centre, yaw, height; the unseen
   back of the object filled in by mirroring the front through the object's centre); come above
   it with the gripper open, turning to the yaw when the action has a yaw entry
-  (``control_mode="pd_ee_delta_pos_yaw"``), descend, close, lift.
+  (``control_mode="pd_ee_delta_pos_yaw"``), descend, close, lift. A lift that has not
+  succeeded within ``lift_timeout`` steps is let go: open, rise, plan again on the current view
+  away from the grasps already tried (up to ``max_attempts``).
 
 Motion goes through the env's own actions: world-frame tool-centre displacements (the mink IK
 controller does the rest), then the yaw rate if any, the gripper last (-1 open, +1 closed).
@@ -40,6 +42,10 @@ class ScriptedConfig:
     lift_height: float = 0.15       # Grasp: lift this far
     lift_speed: float = 0.25        # Grasp: fraction of max_step while lifting
     close_steps: int = 10           # Grasp: steps with the gripper closing before lifting
+    lift_timeout: int = 35          # Grasp: a lift not yet a success after this many steps failed
+    release_steps: int = 8          # Grasp: steps to open and rise after a failed lift
+    max_attempts: int = 3           # Grasp: grasps tried per episode
+    retry_exclusion: float = 0.02   # Grasp: a new grasp centre keeps this far (m) from tried ones
     reach_tol: float = 0.008        # a waypoint counts as reached within this distance
     yaw_tol: float = 0.08           # rad
     phase_timeout: int = 50         # give up waiting for a waypoint after this many steps
@@ -133,6 +139,10 @@ class ScriptedPolicy:
         self.approach_dir = np.array([0.0, 0.0, 1.0])
         self._history: list[np.ndarray] = []
         self._lift_z = 0.0
+        self._env: gym.Env | None = None
+        self._tried: list[np.ndarray] = []  # grasp centres tried this episode
+        self._attempts = 0
+        self._can_replan = False
 
     # Policy protocol ----------------------------------------------------------------------------
     def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
@@ -148,24 +158,34 @@ class ScriptedPolicy:
         self.target, self.target_yaw = None, None
         self.approach_dir = np.array([0.0, 0.0, 1.0])
         self._command = np.asarray(obs["tcp_pos"], dtype=float).copy()
-        cloud = perceived_cloud(env)
+        self._env, self._tried, self._attempts = env, [], 1
+        if self.task == "touch":
+            cloud = perceived_cloud(env)
+            if cloud is not None:
+                points, scores, normals, _ = cloud
+                self.target, self.approach_dir = plan_touch(points, scores, normals)
+        else:
+            self._plan_grasp(obs)
+
+    def _plan_grasp(self, obs: dict[str, np.ndarray]) -> None:
+        """Plan a grasp on the env's current view, away from the grasps already tried."""
+        cloud = perceived_cloud(self._env)
+        self._can_replan = cloud is not None  # without a view there is nothing to plan again on
         if cloud is None:
             return
-        points, scores, normals, table_z = cloud
-        if self.task == "touch":
-            self.target, self.approach_dir = plan_touch(points, scores, normals)
-        else:
-            now = _yaw(obs)
-            yaws = now + np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False) if self.yaw_dims else np.array([now])
-            n_seen = len(points)
-            if "object_pos" in obs:
-                centre = np.asarray(obs["tcp_pos"], float) + _tool_rotation(obs) @ np.asarray(obs["object_pos"], float)
-                cam = camera_position(env)
-                view = centre - cam if cam is not None else np.array([-1.0, 0.0, 0.0])
-                points, scores = complete_by_symmetry(points, scores, centre, view)
-            plan = plan_grasp(points, scores, table_z, yaws, n_seen=n_seen)
-            self.target = plan.centre
-            self.target_yaw = float(plan.yaw) if self.yaw_dims else None
+        points, scores, _, table_z = cloud
+        now = _yaw(obs)
+        yaws = now + np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False) if self.yaw_dims else np.array([now])
+        n_seen = len(points)
+        if "object_pos" in obs:
+            centre = np.asarray(obs["tcp_pos"], float) + _tool_rotation(obs) @ np.asarray(obs["object_pos"], float)
+            cam = camera_position(self._env)
+            view = centre - cam if cam is not None else np.array([-1.0, 0.0, 0.0])
+            points, scores = complete_by_symmetry(points, scores, centre, view)
+        plan = plan_grasp(points, scores, table_z, yaws, n_seen=n_seen, exclude=self._tried,
+                          exclusion=self.cfg.retry_exclusion)
+        self.target = plan.centre
+        self.target_yaw = float(plan.yaw) if self.yaw_dims else None
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         tcp = np.asarray(obs["tcp_pos"], dtype=float)
@@ -222,6 +242,16 @@ class ScriptedPolicy:
                                                         and self.steps_in_phase >= 4):
                 self._advance("lift")
             return np.array([target[0], target[1], self._lift_z]), c.gripper_close
+        if self.phase == "release":  # a failed lift: open, rise, then plan another grasp
+            if self.steps_in_phase >= c.release_steps:
+                self._attempts += 1
+                self._plan_grasp(obs)
+                self._advance("approach")
+            return np.array([tcp[0], tcp[1], self._lift_z + 0.05]), c.gripper_open
+        if self.steps_in_phase > c.lift_timeout and self._attempts < c.max_attempts and self._can_replan:
+            self._tried.append(np.asarray(target, dtype=float).copy())
+            self._advance("release")
+            return np.array([tcp[0], tcp[1], self._lift_z + 0.05]), c.gripper_open
         # lift slowly, straight up from where the grasp closed
         self._lift_z = min(self._lift_z + c.lift_speed * c.max_step, float(target[2]) + c.lift_height)
         return np.array([tcp[0], tcp[1], self._lift_z]), c.gripper_close

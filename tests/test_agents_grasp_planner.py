@@ -37,6 +37,16 @@ def test_grasp_goes_across_the_narrow_side_of_the_region():
     assert abs(plan.centre[0]) < 0.005                  # centred on the part
 
 
+def test_a_retry_plans_away_from_the_grasps_already_tried():
+    pts, _ = box_cloud()
+    scores = (pts[:, 2] > 0.05).astype(float)
+    first = plan_grasp(pts, scores, table_z=0.0, yaws=np.array([0.0, np.pi / 2]))
+    second = plan_grasp(pts, scores, table_z=0.0, yaws=np.array([0.0, np.pi / 2]), exclude=[first.centre],
+                        exclusion=0.02)
+    assert second.feasible and second.region_score == 1.0
+    assert np.linalg.norm(second.centre[:2] - first.centre[:2]) > 0.01  # another place on the part
+
+
 def test_too_wide_or_blocked_grasps_are_infeasible():
     pts, _ = box_cloud(half=(0.06, 0.06, 0.04))           # 12 cm: wider than the 8.5 cm stroke
     scores = np.ones(len(pts))
