@@ -140,8 +140,9 @@ def _resume_dir(path: Path) -> Path:
     return resolve_policy_dir(path)
 
 
-class _Terminate(Exception):
-    pass
+class _Terminate(BaseException):
+    """SIGTERM during training; a BaseException (like KeyboardInterrupt) so that no ``except
+    Exception`` on the way, e.g. :class:`RecoverEnvErrors`, can swallow it."""
 
 
 def train(s: TrainSettings) -> TrainResult:

@@ -48,3 +48,19 @@ def test_reset_is_retried_and_bad_actions_still_raise():
         env.step(np.full(4, np.nan))
     with pytest.raises(ValueError, match="bounding sphere"):
         RecoverEnvErrors(Flaky(fail_resets=9), max_reset_tries=3).reset(seed=0)
+
+
+def test_a_training_stop_signal_is_never_swallowed():
+    """SIGTERM raises the trainer's _Terminate inside whatever runs, often an env step: it must
+    reach the training loop (which checkpoints and stops), not end one episode."""
+    from openad_gym.agents.train import _Terminate
+
+    class Stopped(ToyTouchEnv):
+        def step(self, action):
+            raise _Terminate()
+
+    env = RecoverEnvErrors(Stopped(perception="oracle"))
+    env.reset(seed=0)
+    with pytest.raises(_Terminate):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    assert env.errors == 0
