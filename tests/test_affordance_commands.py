@@ -65,4 +65,17 @@ def test_table_with_baselines(setup, tmp_path):
     md = (out / "table.md").read_text()
     assert "| ZSLPC-style | fast | bert |" in md and "| closed-set linear | fast | bert |" in md
     assert "n/a" in md.split("closed-set linear")[1]  # no open-vocabulary score for the linear head
+    # a rerun reuses the finished runs and their evaluations (newer than the checkpoints) ...
+    evals = sorted((out / "zslpc-fast").glob("eval_*.json"))
+    assert len(evals) == 3
+    stamps = [e.stat().st_mtime_ns for e in evals]
+    assert main(args) == 0
+    assert [e.stat().st_mtime_ns for e in evals] == stamps
+    assert (out / "table.md").read_text() == md
+    # ... and evaluates again once the checkpoint is newer than an evaluation
+    import os
+
+    os.utime(evals[0], ns=(stamps[0] - 10**10, stamps[0] - 10**10))
+    assert main(args) == 0
+    assert evals[0].stat().st_mtime_ns > stamps[0]
     assert main(args[:-1] + ["openad-vit"]) == 2

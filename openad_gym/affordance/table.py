@@ -1,7 +1,9 @@
 """The open-vocabulary comparison table, produced by one command in one harness.
 
 Each variant is trained with :func:`train` in ``out/<variant>`` (a finished run is reused, an
-interrupted one resumed), then its best checkpoint is evaluated on the test split with the
+interrupted one resumed; an evaluation newer than the checkpoint is reused too, so variants can
+be trained in separate processes and gathered by one final run), then its best checkpoint is
+evaluated on the test split with the
 closed set, OpenAD's synonyms, and the closed set under random rotation about z. Variants:
 OpenAD (ours) with the fast net, the release's PointNet++ and DGCNN; the ZSLPC-style baseline;
 the closed-set linear head (no open-vocabulary score by construction).
@@ -35,6 +37,17 @@ def check_variants(names: list[str]) -> list[str]:
     return names
 
 
+def _reuse(stem: Path, checkpoint: Path) -> dict | None:
+    """An evaluation already written for this very checkpoint (newer than it), else ``None``."""
+    path = stem.with_suffix(".json")
+    if path.is_file() and path.stat().st_mtime >= checkpoint.stat().st_mtime:
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:
+            return None
+    return None
+
+
 def _fmt(res: dict | None) -> str:
     if res is None:
         return "n/a | n/a | n/a"
@@ -51,18 +64,19 @@ def run_table(base: TrainConfig, variants: list[str], split: str = "test", progr
         summary = train(cfg)
         if summary.get("interrupted"):  # a signal stopped training: keep the checkpoint, evaluate nothing
             raise KeyboardInterrupt(f"{name}: training interrupted; rerun the same command to resume")
-        det = AffordanceDetector.load(out / name / "best.pt")
+        best = out / name / "best.pt"
+        det = AffordanceDetector.load(best)
         res = {"train": summary}
         label_sets = ["closed"] + ([] if cfg.head == "linear" else ["open"])
-        for labels in label_sets:
-            e = EvalConfig(data=cfg.data, split=split, task=cfg.task, labels=labels)
-            r, md = evaluate(det, e, progress)
-            write_results(r, md, out / name / f"eval_{cfg.task}_{split}_{labels}")
-            res[labels] = r
-        e = EvalConfig(data=cfg.data, split=split, task=cfg.task, labels="closed", rotation="z")
-        r, md = evaluate(det, e, progress)
-        write_results(r, md, out / name / f"eval_{cfg.task}_{split}_closed_rotz")
-        res["closed_rotz"] = r
+        for labels in label_sets + ["closed_rotz"]:
+            stem = out / name / f"eval_{cfg.task}_{split}_{labels}"
+            res[labels] = _reuse(stem, best)
+            if res[labels] is None:
+                e = EvalConfig(data=cfg.data, split=split, task=cfg.task, labels=labels.removesuffix("_rotz"),
+                               rotation="z" if labels.endswith("_rotz") else "none")
+                r, md = evaluate(det, e, progress)
+                write_results(r, md, stem)
+                res[labels] = r
         results[name] = res
         rows.append(f"| {_METHOD[cfg.head]} | {cfg.backbone} | {cfg.text_encoder} | {_fmt(res['closed'])} | "
                     f"{_fmt(res.get('open'))} | {100 * res['closed_rotz']['mIoU']:.2f} | "
