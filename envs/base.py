@@ -131,8 +131,9 @@ class OpenADBaseEnv(gymnasium.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
     task_affordances: tuple[str, ...] | None = None
-    has_grasp_primitive = False
     """The affordances this task can be scored on (``None``: all); goal sets are cut down to them."""
+    has_grasp_primitive = False
+    """Whether the task offers ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (Grasp does)."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
@@ -363,7 +364,10 @@ class OpenADBaseEnv(gymnasium.Env):
         a = self._check_action(action)
         self._apply_action(a)
         self._steps += 1
-        failure = self._check_failure()
+        return self._finish_step(self._check_failure())
+
+    def _finish_step(self, failure: str | None):
+        """The step's outcome once the sim has run: contacts, success, reward, re-perception, obs."""
         ep = self.episode
         if failure == "unstable_simulation":
             contacts = Contacts()
@@ -373,7 +377,7 @@ class OpenADBaseEnv(gymnasium.Env):
             contacts = self._reader.read(self.scene.data, ep.obj, ep.goal.affordance)
             success, reward = self._evaluate(contacts)
             obj_pos, obj_mat = self._object_pose()
-            if self._moved_since_view(obj_pos, obj_mat):
+            if moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle):
                 self._perceive()
             obs = self._observation(contacts)
             self._last_obs = obs
@@ -383,9 +387,6 @@ class OpenADBaseEnv(gymnasium.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
-
-    def _moved_since_view(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> bool:
-        return moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle)
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64).ravel()

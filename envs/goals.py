@@ -94,7 +94,7 @@ UNREACHABLE: frozenset[tuple[str, str]] = frozenset({("Hat", "wear"), ("Microwav
 """(category, affordance) pairs no gripper can touch as the object rests on the table: the
 inside of a hat lying crown-up, the inside of a microwave behind its closed door. Measured with
 the env's own reachability check (``GroundTruthRegion.reachable``): 0 of 8 instances each, where
-every other tabletop pair passes in 3-8 of 8 (tests/test_env_goals.py re-measures it)."""
+every other tabletop pair passes in 3-8 of 8 (tests/test_env.py re-measures the two)."""
 
 
 def can_draw(category: str, affordance: str) -> bool:

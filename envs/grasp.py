@@ -38,7 +38,6 @@ PRIMITIVE_RELEASE_STEPS = 6  # control periods to open and rise after a failed g
 MAX_GRASP_ATTEMPTS = 3
 FAILED_GRASP_PENALTY = 0.5
 PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width the pads closed to
-GRASP_YAW_FREE = True
 
 
 GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "lift", "openable", "pourable")
@@ -69,50 +68,36 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self._attempts += 1
         self._steps += 1
         start = self.scene.tcp_pos.copy()
-        yaw = None if GRASP_YAW_FREE else self._yaw_target
+        up = np.array([0.0, 0.0, PRIMITIVE_LIFT])
         reward_start = -self.tcp_distance() if self.cfg.reward_mode == "dense" else 0.0
-        success, failure, contacts = False, None, Contacts()
+        targets = ([start] * PRIMITIVE_CLOSE_STEPS
+                   + [start + up * (k + 1) / PRIMITIVE_LIFT_STEPS for k in range(PRIMITIVE_LIFT_STEPS)]
+                   + [start + up] * PRIMITIVE_HOLD_STEPS)
         self._tracker.reset()
-        plan = ([(start, 0.0)] * PRIMITIVE_CLOSE_STEPS
-                + [(start + [0.0, 0.0, PRIMITIVE_LIFT * (k + 1) / PRIMITIVE_LIFT_STEPS], 0.0)
-                   for k in range(PRIMITIVE_LIFT_STEPS)]
-                + [(start + [0.0, 0.0, PRIMITIVE_LIFT], 0.0)] * PRIMITIVE_HOLD_STEPS)
-        squeeze = 0.0
-        for k, (target, opening) in enumerate(plan):
+        success, failure, opening = False, None, 0.0
+        for k, target in enumerate(targets):
             if k == PRIMITIVE_CLOSE_STEPS:  # from now on squeeze a little inside the closed width
-                squeeze = max(self.scene.gripper.opening(self.scene.data) - PRIMITIVE_SQUEEZE, 0.0)
-            self._drive(target, yaw, opening if k < PRIMITIVE_CLOSE_STEPS else squeeze)
+                opening = max(self.scene.gripper.opening(self.scene.data) - PRIMITIVE_SQUEEZE, 0.0)
+            self._drive(target, None, opening)  # yaw free: the gripper keeps the yaw it came with
             failure = self._check_failure()
             if failure is not None:
                 break
-            contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
-            success, _ = self._evaluate(contacts)
+            success, _ = self._evaluate(self._reader.read(self.scene.data, self.episode.obj,
+                                                          self.episode.goal.affordance))
             if success:
                 break
         if not success and failure is None:
-            for k in range(PRIMITIVE_RELEASE_STEPS):
-                self._drive(start + [0.0, 0.0, PRIMITIVE_LIFT], yaw, MAX_OPENING)
+            for _ in range(PRIMITIVE_RELEASE_STEPS):
+                self._drive(start + up, None, MAX_OPENING)
             failure = self._check_failure()
             self._tracker.reset()
             self._target = self.scene.tcp_pos
-        if failure != "unstable_simulation":
-            contacts = self._reader.read(self.scene.data, self.episode.obj, self.episode.goal.affordance)
-            self._evaluate(contacts)
-            obj_pos, obj_mat = self._object_pose()
-            if self._moved_since_view(obj_pos, obj_mat):
-                self._perceive()
-            obs = self._observation(contacts)
-            self._last_obs = obs
-        else:
-            obs = {k: np.array(v, copy=True) for k, v in self._last_obs.items()}
+        obs, _, terminated, truncated, info = self._finish_step(failure)
+        success = info["is_success"]
         reward = grasp_primitive_reward(self.cfg.reward_mode, reward_start, success)
         if not success and self.cfg.reward_mode == "dense":
             reward -= FAILED_GRASP_PENALTY
-        terminated = bool(success and self.cfg.terminate_on_success)
-        info = self._info(contacts, success, failure)
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward), terminated, failure is not None and not terminated, info
+        return obs, float(reward), terminated, truncated, info
 
     def tcp_distance(self) -> float:
         """Distance (m) from the tool centre (between the pads) to the ground-truth goal region."""

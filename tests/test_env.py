@@ -223,3 +223,17 @@ def test_render_modes():
     depth = env.render()
     assert depth.shape == (72, 96) and np.all(depth > 0)
     env.close()
+
+
+def test_unreachable_pairs_measure_unreachable():
+    """envs/goals.py UNREACHABLE is a measurement: the env's reachability check finds no point."""
+    from openad_gym.envs.goals import UNREACHABLE
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256, reachable_goals=False)
+    for category, affordance in sorted(UNREACHABLE):
+        for seed in range(3):
+            env.reset(seed=seed, options={"category": category, "affordance": affordance, "goal": affordance})
+            assert len(env.unwrapped.episode.reachable) == 0, (category, affordance, seed)
+    env.reset(seed=0, options={"category": "Hat", "affordance": "grasp", "goal": "grasp"})
+    assert len(env.unwrapped.episode.reachable) > 0  # the brim of the same hat is reachable
+    env.close()
