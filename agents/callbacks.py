@@ -31,8 +31,11 @@ def checkpoint_dirs(checkpoints: Path | str) -> list[Path]:
 class AtomicCheckpointCallback(BaseCallback):
     """Every ``save_freq`` env steps, save model + ``VecNormalize`` as one policy folder.
 
-    Folders are named ``step_<num_timesteps>``; only the newest ``keep`` are kept. ``save_now``
-    writes one immediately (used when a run is interrupted).
+    Checkpoints are taken between updates only (at the start of a rollout, and at the end of
+    training), so a checkpoint's step count is the steps its weights were trained on: resuming
+    from one ends where an uninterrupted run ends. Folders are named ``step_<num_timesteps>``;
+    only the newest ``keep`` are kept. ``save_now`` writes one immediately (used when a run is
+    interrupted; ``completed=True`` rewinds the step count to the last completed update first).
     """
 
     def __init__(self, directory: Path | str, save_freq: int, meta: dict[str, Any], keep: int = 3):
@@ -44,17 +47,37 @@ class AtomicCheckpointCallback(BaseCallback):
         self.meta = meta
         self.keep = keep
         self._last_saved = 0
+        self.completed: int | None = None
+        """``num_timesteps`` at the end of the last completed update (None before learn starts)."""
 
     def _init_callback(self) -> None:
         self._last_saved = self.model.num_timesteps
+        self.completed = int(self.model.num_timesteps)
+
+    def _on_rollout_start(self) -> None:
+        # the previous rollout's update is done: every step counted so far has been trained on
+        self.completed = int(self.model.num_timesteps)
+        self._save_if_due()
 
     def _on_step(self) -> bool:
-        if self.model.num_timesteps - self._last_saved >= self.save_freq:
-            self.save_now()
         return True
 
-    def save_now(self) -> Path:
-        """Write a checkpoint of the current model now; returns its folder."""
+    def _on_training_end(self) -> None:
+        self.completed = int(self.model.num_timesteps)
+        self._save_if_due()
+
+    def _save_if_due(self) -> None:
+        if self.model.num_timesteps - self._last_saved >= self.save_freq:
+            self.save_now()
+
+    def save_now(self, completed: bool = False) -> Path:
+        """Write a checkpoint of the current model now; returns its folder.
+
+        With ``completed``, first set the model's step count back to the last completed update
+        (the steps of a rollout cut off before its update are dropped, not counted untrained).
+        """
+        if completed and self.completed is not None and self.completed < self.model.num_timesteps:
+            self.model.num_timesteps = self.completed
         steps = int(self.model.num_timesteps)
         path = self.directory / f"{CHECKPOINT_PREFIX}{steps}"
         vecnorm = self.model.get_vec_normalize_env()

@@ -23,7 +23,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a PPO (or SAC) agent on an openad-gym env")
     p.add_argument("--env", required=True, help="env id, e.g. OpenADTouch-v0")
     p.add_argument("--algo", default="ppo", help="ppo (default) or sac")
-    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the YAML's)")
+    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the YAML's; with --resume, the checkpoint's budget)")
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="run folder (default runs/<env>_<algo>_s<seed>)")
@@ -48,6 +48,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--out", type=Path, default=None, help="report folder (JSON, CSV, PNG, videos)")
     e.add_argument("--video", type=int, default=0, help="record the first K episodes")
     e.add_argument("--env-kwargs", type=_json_dict, default={})
+    e.add_argument("--force", action="store_true",
+                   help="run a policy on another env id / env keywords than its policy.json's")
     e.add_argument("--no-progress", action="store_true")
     e.set_defaults(func=_evaluate)
 
@@ -84,7 +86,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     result = evaluate(EvalSettings(
         env_id=args.env, policy=args.policy, goals=args.goals, episodes=args.episodes, seed=args.seed,
         perceptions=perceptions, out=args.out, video=args.video, env_kwargs=args.env_kwargs,
-        progress_bar=not args.no_progress,
+        progress_bar=not args.no_progress, force=args.force,
     ))
     print(result.table)
     if result.paths:

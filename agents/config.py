@@ -40,6 +40,19 @@ class AlgoConfig:
     vec_env: str = "dummy"
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
+    def check(self, where: str = "") -> "AlgoConfig":
+        """Return ``self`` if its run settings are usable; else a ValueError naming the bad one."""
+        prefix = f"{where}: " if where else ""
+        for name in ("n_envs", "n_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{prefix}{name} must be an integer >= 1, got {value!r}")
+        if self.vec_env not in ("dummy", "subproc"):
+            raise ValueError(f"{prefix}vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"{prefix}env_kwargs must be a mapping, got {self.env_kwargs!r}")
+        return self
+
     def sb3_kwargs(self) -> dict[str, Any]:
         """The algorithm keywords with schedules ("lin_3e-4") turned into callables."""
         kwargs = copy.deepcopy(self.algo_kwargs)
@@ -116,10 +129,8 @@ def load_algo_config(env_id: str, algo: str, directory: Path | str = HYPERPARAMS
     section = dict(data[algo] or {})
     run = {k: section.pop(k) for k in _RUN_KEYS if k in section}
     cfg = AlgoConfig(env_id=env_id, algo=algo, algo_kwargs=section, **run)
-    if cfg.vec_env not in ("dummy", "subproc"):
-        raise ValueError(f"{path}: vec_env must be 'dummy' or 'subproc', got {cfg.vec_env!r}")
     if cfg.normalize is True:
         cfg.normalize = {"norm_obs": True, "norm_reward": True}
     elif cfg.normalize is False or cfg.normalize is None:
         cfg.normalize = {}
-    return cfg
+    return cfg.check(str(path))

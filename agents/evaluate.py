@@ -4,10 +4,16 @@ Episodes cycle through the goal phrases (each with a category that carries the p
 affordance, drawn from the evaluation seed), so every phrase gets about ``episodes / n_goals``
 episodes. Episode ``i`` resets with ``seed + i`` and the same goal and category under every
 perception mode, so detector and oracle runs are paired. Results: see :mod:`report`.
+
+A trained policy folder is evaluated on the env it was trained on (its ``policy.json``'s env id)
+and under its env keywords; see :func:`check_policy_env` for which keywords ``--env-kwargs`` may
+change. ``--force`` runs it anyway (the observation-space check still applies).
 """
 
 from __future__ import annotations
 
+import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from openad_gym.agents.envs import make_env
+from openad_gym.agents.envs import REQUIRED, check_env_id, env_keywords, make_env
 from openad_gym.agents.policies import make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
 from openad_gym.agents.wrappers import RecoverEnvErrors
@@ -26,6 +32,15 @@ from openad_gym.envs.goals import Goal, can_draw, resolve_goal_set, restrict_goa
 from openad_gym.vocabulary import CATEGORIES
 
 PERCEPTIONS = ("detector", "oracle")
+
+EVALUATION_KEYWORDS: frozenset[str] = frozenset({
+    "perception", "checkpoint", "detector", "label_set",  # how the goal region is perceived
+    "goal_set", "categories",                              # which goals / objects are drawn
+    "render_mode", "render_size", "render_mask",          # what is recorded
+})
+"""Env keywords that are the evaluator's choice: they may differ from the policy's ``policy.json``.
+Every other keyword (``obs_mode``, ``control_mode``, ``reward_mode``, ...) can change the
+observation or action space or the task, so it must match what the policy was trained with."""
 
 
 @dataclass
@@ -42,6 +57,29 @@ class EvalSettings:
     video: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     progress_bar: bool = True
+    force: bool = False  # run a policy on another env id / keywords than it was trained with
+
+    def __post_init__(self) -> None:
+        self.check()
+
+    def check(self) -> None:
+        """Raise a ValueError naming the first bad setting."""
+        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
+            raise ValueError(f"episodes (--episodes) must be an integer >= 1, got {self.episodes!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed (--seed) must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.video, bool) or not isinstance(self.video, int) or self.video < 0:
+            raise ValueError(f"video (--video) must be an integer >= 0, got {self.video!r}")
+        if not self.perceptions:
+            raise ValueError(f"no perception mode given (--perception); use one or more of {', '.join(PERCEPTIONS)}")
+        for p in self.perceptions:
+            if p not in PERCEPTIONS:
+                raise ValueError(f"unknown perception {p!r}; use one or more of {', '.join(PERCEPTIONS)}")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs (--env-kwargs) must be a dict, got {self.env_kwargs!r}")
+        if "perception" in self.env_kwargs:
+            raise ValueError(f"--env-kwargs sets perception={self.env_kwargs['perception']!r}; "
+                             f"choose the perception with --perception instead")
 
 
 @dataclass
@@ -141,17 +179,27 @@ class EvalResult:
 
 
 def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = None) -> EvalResult:
-    """Evaluate ``s.policy`` under each perception mode in ``s.perceptions``; write the report."""
-    for p in s.perceptions:
-        if p not in PERCEPTIONS:
-            raise ValueError(f"unknown perception {p!r}; use one or more of {', '.join(PERCEPTIONS)}")
+    """Evaluate ``s.policy`` under each perception mode in ``s.perceptions``; write the report.
+
+    A trained policy is refused (ValueError) on another env id than its ``policy.json``'s, or
+    with ``s.env_kwargs`` that change a keyword outside :data:`EVALUATION_KEYWORDS`, unless
+    ``s.force``.
+    """
+    s.check()
     if s.video > 0 and s.out is None:
         raise ValueError("--video needs --out (the folder the recordings go to)")
+    check_env_id(s.env_id)
     goals = load_goals(s.goals)
+    trained_kwargs: dict[str, Any] = {}
+    if policy_factory is None:
+        trained_kwargs = policy_env_kwargs(s.policy, s.env_id)
+        meta = policy_meta(s.policy, s.env_id)
+        if meta is not None:
+            where = shipped_policy_dir(s.env_id) if s.policy == "default" else s.policy
+            check_policy_env(meta, s.env_id, s.env_kwargs, where=where, force=s.force)
     start = time.time()
     records: list[EpisodeRecord] = []
     frames_dir = Path(s.out) / "videos" if (s.out is not None and s.video > 0) else None
-    trained_kwargs = policy_env_kwargs(s.policy, s.env_id) if policy_factory is None else {}
     for perception in s.perceptions:
         kwargs = {**trained_kwargs, **s.env_kwargs, "perception": perception}
         if s.video > 0:
@@ -187,6 +235,63 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
                 "env_kwargs": s.env_kwargs, "wall_s": wall}
         paths = write_report(records, s.out, meta)
     return EvalResult(records, table, paths, wall)
+
+
+def policy_meta(spec: str, env_id: str) -> dict[str, Any] | None:
+    """The ``policy.json`` of a trained policy spec (``default`` or a folder); ``None`` for the
+    scripted and random baselines and for a folder that is missing (make_policy reports that)."""
+    if spec in ("scripted", "random"):
+        return None
+    path = shipped_policy_dir(env_id) if spec == "default" else Path(spec)
+    try:
+        return read_meta(resolve_policy_dir(path))
+    except FileNotFoundError:
+        return None
+
+
+def check_policy_env(meta: dict[str, Any], env_id: str, env_kwargs: dict[str, Any], where: Any = "",
+                     force: bool = False) -> None:
+    """Refuse to run a policy (its ``policy.json`` ``meta``) where it was not trained.
+
+    The rule: the env id must be the policy's; every keyword of ``env_kwargs`` outside
+    :data:`EVALUATION_KEYWORDS` (perception, detector, goal and category sets, rendering) must
+    equal the policy's value for it (a keyword its ``policy.json`` does not list was the env's
+    default when it trained). ``force`` turns the refusals into warnings on stderr.
+    """
+    problems: list[str] = []
+    trained_id = meta.get("env_id")
+    if trained_id is not None and trained_id != env_id:
+        problems.append(f"policy {where} was trained on {trained_id}, not {env_id}; evaluate it with "
+                        f"--env {trained_id}")
+    trained = dict(meta.get("env_kwargs") or {})
+    defaults = None
+    for key in sorted(set(env_kwargs) - EVALUATION_KEYWORDS):
+        if key in trained:
+            was, how = trained[key], ""
+        else:
+            if defaults is None:
+                defaults = env_keywords(env_id) or {}
+            was, how = defaults.get(key, REQUIRED), " (the env's default)"
+        if was is REQUIRED or not _same_value(was, env_kwargs[key]):
+            told = "without it" if was is REQUIRED else f"with {key}={was!r}{how}"
+            problems.append(
+                f"policy {where} was trained {told}, but --env-kwargs sets {key}={env_kwargs[key]!r}; "
+                f"{key} must match the policy's policy.json (only {', '.join(sorted(EVALUATION_KEYWORDS))} "
+                f"may differ)")
+    if not problems:
+        return
+    if not force:
+        raise ValueError(problems[0] + " (or pass --force to run it anyway)")
+    for problem in problems:
+        print(f"warning: {problem}; running it anyway (--force)", file=sys.stderr)
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """Equal once both are JSON (tuples and lists alike, as policy.json stores them)."""
+    try:
+        return json.loads(json.dumps(a, default=str)) == json.loads(json.dumps(b, default=str))
+    except (TypeError, ValueError):
+        return a == b
 
 
 def policy_env_kwargs(spec: str, env_id: str) -> dict[str, Any]:

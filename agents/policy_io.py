@@ -13,59 +13,28 @@ Folders are written to a temporary sibling and moved into place, so a reader nev
 from __future__ import annotations
 
 import json
-import os
 import pickle
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
+
+from openad_gym.atomic import atomic_dir, write_json, write_with
 
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 META_FILE = "policy.json"
 
 
-def write_json_atomic(path: Path | str, data: Any) -> Path:
-    """Write ``data`` as indented JSON to ``path`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2, default=_json_default)
-        f.write("\n")
-    os.replace(tmp, path)
-    return path
-
-
-def _json_default(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
 def save_policy(model: Any, vecnorm: Any | None, directory: Path | str, meta: dict[str, Any]) -> Path:
-    """Save ``model`` (+ normalisation stats and ``meta``) as a policy folder, atomically."""
+    """Save ``model`` (+ normalisation stats and ``meta``) as a policy folder, atomically.
+
+    The folder is mode 0755 and its files 0644 whatever the umask (they are shared results).
+    """
     directory = Path(directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.", suffix=".tmp"))
-    try:
-        model.save(tmp / MODEL_FILE)
+    with atomic_dir(directory) as tmp:
+        write_with(tmp / MODEL_FILE, model.save)
         if vecnorm is not None:
-            vecnorm.save(tmp / VECNORM_FILE)
-        full_meta = {"num_timesteps": int(model.num_timesteps), **meta}
-        write_json_atomic(tmp / META_FILE, full_meta)
-        old = None
-        if directory.exists():
-            old = directory.with_name(f".{directory.name}.old{os.getpid()}")
-            os.replace(directory, old)
-        os.replace(tmp, directory)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            write_with(tmp / VECNORM_FILE, vecnorm.save)
+        write_json(tmp / META_FILE, {"num_timesteps": int(model.num_timesteps), **meta})
     return directory
 
 

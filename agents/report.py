@@ -10,14 +10,12 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 from collections import defaultdict
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from openad_gym.agents.policy_io import write_json_atomic
+from openad_gym.atomic import write_json, write_text, write_with
 
 Z_95 = 1.959963984540054
 """The two-sided 95% normal quantile."""
@@ -118,15 +116,6 @@ def format_table(rows: list[GroupStats], groups: tuple[str, ...] = ("overall", "
     return "\n".join(lines)
 
 
-def _write_text_atomic(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", newline="") as f:
-        f.write(text)
-    os.replace(tmp, path)
-    return path
-
-
 def _csv_text(dicts: list[dict[str, Any]]) -> str:
     buf = io.StringIO()
     if dicts:
@@ -142,11 +131,11 @@ def write_report(records: list[EpisodeRecord], out: Path | str, meta: dict[str, 
     out = Path(out)
     rows = summarize(records)
     paths = {
-        "json": write_json_atomic(out / "summary.json", {
+        "json": write_json(out / "summary.json", {
             "meta": meta or {}, "groups": [asdict(r) for r in rows],
             "episodes": [asdict(r) for r in records]}),
-        "csv": _write_text_atomic(out / "success.csv", _csv_text([asdict(r) for r in rows])),
-        "episodes_csv": _write_text_atomic(out / "episodes.csv", _csv_text([asdict(r) for r in records])),
+        "csv": write_text(out / "success.csv", _csv_text([asdict(r) for r in rows])),
+        "episodes_csv": write_text(out / "episodes.csv", _csv_text([asdict(r) for r in records])),
     }
     if chart and rows:
         paths["chart"] = plot_success(rows, out / "success.png")
@@ -187,10 +176,7 @@ def plot_success(rows: list[GroupStats], path: Path | str, group: str = "goal") 
     ax.set_title(titles.get(group, f"success per {group}"))
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    try:
+        return write_with(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    finally:
+        plt.close(fig)

@@ -8,14 +8,13 @@ evaluation table (success with 95% Wilson intervals, over the episodes evaluated
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from openad_gym.agents.policies import shipped_policy_dir
-from openad_gym.agents.policy_io import META_FILE, read_meta, resolve_policy_dir, write_json_atomic
+from openad_gym.agents.policy_io import META_FILE, read_meta, resolve_policy_dir
+from openad_gym.atomic import atomic_dir, write_json, write_text
 
 
 def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: list[dict[str, Any]],
@@ -58,23 +57,13 @@ def ship_policy(policy: Path | str, env_id: str, run_dir: Path | str, evals: lis
     run_path = Path(run_dir) / "run.json"
     run = json.loads(run_path.read_text()) if run_path.is_file() else {}
     meta = read_meta(src)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp"))
-    try:
+    with atomic_dir(dest) as tmp:
         for f in src.iterdir():
             if f.is_file():
                 shutil.copy2(f, tmp / f.name)
         card = {"command": run.get("command"), "wall_s": run.get("wall_s"), "machine": run.get("machine"),
                 "scores": [{k: e[k] for k in ("goals", "perception", "n", "successes", "rate", "ci_low", "ci_high")}
                            for e in evals]}
-        write_json_atomic(tmp / META_FILE, {**meta, "card": card})
-        (tmp / "card.md").write_text(card_text(env_id, meta, run, evals, notes))
-        if dest.exists():
-            old = dest.with_name(f".{dest.name}.old{os.getpid()}")
-            os.replace(dest, old)
-            shutil.rmtree(old)
-        os.replace(tmp, dest)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_json(tmp / META_FILE, {**meta, "card": card})
+        write_text(tmp / "card.md", card_text(env_id, meta, run, evals, notes))
     return dest

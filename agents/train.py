@@ -10,7 +10,14 @@ One run folder holds everything::
     evaluations.npz    SB3's evaluation log
 
 Resuming from a checkpoint (or a run folder: its newest checkpoint) restores the weights, the
-optimiser, the normalisation statistics and the step count, and trains up to the same total.
+optimiser, the normalisation statistics and the step count, and trains up to the same total
+(``--timesteps``, or the budget the checkpoint was trained for), ending at the step count an
+uninterrupted run ends at. Checkpoints are only taken between updates, and an interrupted run
+saves the step count of its last completed update: the steps of an unfinished rollout are dropped,
+never counted without being trained on.
+
+A run that is refused (bad settings, env keywords, algo, budget) leaves ``--out`` as it found it:
+everything is checked, and the envs and the model are made, before anything is written.
 """
 
 from __future__ import annotations
@@ -32,13 +39,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, load_algo_config
-from openad_gym.agents.envs import check_env_id
+from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
 from openad_gym.agents.wrappers import RecoverEnvErrors
-from openad_gym.agents.policy_io import (MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir,
-                                         save_policy, write_json_atomic)
+from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
+from openad_gym.atomic import write_json
 
 ALGO_CLASSES = {"ppo": PPO, "sac": SAC}
+MAX_SEED = 2**31 - 1
 
 
 @dataclass
@@ -61,6 +69,33 @@ class TrainSettings:
     torch_threads: int = 1
     progress_bar: bool = True
     verbose: int = 0
+
+    def __post_init__(self) -> None:
+        check_seed(self.seed)
+        for name, flag in (("timesteps", "--timesteps"), ("n_envs", "--n-envs"), ("eval_freq", "--eval-freq"),
+                           ("eval_episodes", "--eval-episodes"), ("checkpoint_freq", "--checkpoint-freq")):
+            value = getattr(self, name)
+            if value is not None:
+                check_positive_int(value, f"{name} ({flag})")
+        check_positive_int(self.torch_threads, "torch_threads (--threads)")
+        if self.vec_env is not None and self.vec_env not in ("dummy", "subproc"):
+            raise ValueError(f"vec_env (--vec-env) must be 'dummy' or 'subproc', got {self.vec_env!r}")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs (--env-kwargs) must be a dict, got {self.env_kwargs!r}")
+
+
+def check_positive_int(value: Any, name: str) -> int:
+    """Return ``value`` if it is an integer >= 1; else a ValueError naming ``name`` and the value."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return value
+
+
+def check_seed(seed: Any, name: str = "seed (--seed)") -> int:
+    """Return ``seed`` if it is an integer in [0, 2**31 - 1] (numpy and SB3 take those)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"{name} must be an integer from 0 to {MAX_SEED}, got {seed!r}")
+    return seed
 
 
 @dataclass
@@ -86,13 +121,7 @@ def resolve_config(s: TrainSettings) -> AlgoConfig:
     if s.timesteps is not None:
         cfg.n_timesteps = s.timesteps
     cfg.env_kwargs = {**cfg.env_kwargs, **s.env_kwargs}
-    if cfg.n_envs < 1:
-        raise ValueError(f"n_envs must be >= 1, got {cfg.n_envs}")
-    if cfg.n_timesteps < 1:
-        raise ValueError(f"timesteps must be >= 1, got {cfg.n_timesteps}")
-    if cfg.vec_env not in ("dummy", "subproc"):
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {cfg.vec_env!r}")
-    return cfg
+    return cfg.check()
 
 
 def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> VecEnv:
@@ -146,8 +175,11 @@ class _Terminate(BaseException):
 
 
 def train(s: TrainSettings) -> TrainResult:
-    """Train (or resume) one agent as ``s`` says; returns where the results went."""
-    torch.set_num_threads(s.torch_threads)
+    """Train (or resume) one agent as ``s`` says; returns where the results went.
+
+    Everything is checked, and the envs and the model are made, before anything is written, so
+    a refused run leaves ``s.out`` as it was (a folder that did not exist still does not).
+    """
     s.algo = s.algo.lower()
     cfg = resolve_config(s)
     resume_from = _resume_dir(s.resume) if s.resume is not None else None
@@ -159,62 +191,87 @@ def train(s: TrainSettings) -> TrainResult:
                 f"not {s.env_id} / {s.algo}"
             )
         cfg.env_kwargs = {**meta.get("env_kwargs", {}), **s.env_kwargs}
+        if s.timesteps is None and meta.get("budget_timesteps"):
+            cfg.n_timesteps = int(meta["budget_timesteps"])  # resume to the run's own total
+        _check_budget(resume_from, int(meta.get("num_timesteps", 0)), cfg.n_timesteps)
     out = Path(s.out) if s.out is not None else (
         resume_from.parent.parent if resume_from is not None and resume_from.parent.name == "checkpoints"
         else _default_out(s))
     if resume_from is None and (out / "final").exists():
         raise FileExistsError(f"{out} already holds a finished run; pass another --out or --resume")
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} is a file, not a run folder")
+    check_env_kwargs(s.env_id, cfg.env_kwargs)
 
     algo_cls = ALGO_CLASSES[s.algo]
     meta = {"env_id": s.env_id, "algo": s.algo, "env_kwargs": cfg.env_kwargs, "seed": s.seed,
-            "normalize": cfg.normalize}
-    run_info = {
-        "command": " ".join(sys.argv), "settings": {k: str(v) for k, v in vars(s).items()},
-        "config": cfg.to_dict(), "machine": machine_description(),
-        "resumed_from": str(resume_from) if resume_from else None,
-        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-    }
-    run_file = out / ("run.json" if resume_from is None else f"run_resume_{int(time.time())}.json")
-    write_json_atomic(run_file, run_info)
+            "normalize": cfg.normalize, "budget_timesteps": cfg.n_timesteps}
+    threads_before = torch.get_num_threads()
+    torch.set_num_threads(s.torch_threads)
+    # The eval env first: it is made in this process, so a bad env keyword value is a plain error
+    # here (a SubprocVecEnv worker would only report a broken pipe).
+    eval_env: VecEnv | None = None
+    venv: VecEnv | None = None
+    try:
+        eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
+        venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
+        if resume_from is not None:
+            if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
+                stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
+                stats.training = True
+                venv = stats
+            model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
+                                  tensorboard_log=str(out / "tb"))
+            _check_budget(resume_from, int(model.num_timesteps), cfg.n_timesteps)
+            model.set_random_seed(s.seed + model.num_timesteps)
+        else:
+            kwargs = cfg.sb3_kwargs()
+            kwargs["policy_kwargs"] = default_policy_kwargs(venv.observation_space, kwargs.get("policy_kwargs"))
+            model = algo_cls(cfg.policy, venv, seed=s.seed, device="cpu", verbose=s.verbose,
+                             tensorboard_log=str(out / "tb"), **kwargs)
+        checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta)
+        evaluator = SuccessEvalCallback(
+            eval_env, out / "best", meta, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+            n_eval_episodes=cfg.eval_episodes, log_path=out,
+        )
+        # Nothing was written up to here: a refused run leaves --out as it found it.
+        run_info = {
+            "command": " ".join(sys.argv), "settings": {k: str(v) for k, v in vars(s).items()},
+            "config": cfg.to_dict(), "machine": machine_description(),
+            "resumed_from": str(resume_from) if resume_from else None,
+            "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        }
+        run_file = out / ("run.json" if resume_from is None else f"run_resume_{int(time.time())}.json")
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(run_file, run_info)
+    except BaseException:
+        for env in (venv, eval_env):
+            if env is not None:
+                env.close()
+        torch.set_num_threads(threads_before)
+        raise
 
-    venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
-    eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
-    if resume_from is not None:
-        if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
-            stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
-            stats.training = True
-            venv = stats
-        model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
-                              tensorboard_log=str(out / "tb"))
-        model.set_random_seed(s.seed + model.num_timesteps)
-    else:
-        kwargs = cfg.sb3_kwargs()
-        kwargs["policy_kwargs"] = default_policy_kwargs(venv.observation_space, kwargs.get("policy_kwargs"))
-        model = algo_cls(cfg.policy, venv, seed=s.seed, device="cpu", verbose=s.verbose,
-                         tensorboard_log=str(out / "tb"), **kwargs)
-
-    checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta)
-    evaluator = SuccessEvalCallback(
-        eval_env, out / "best", meta, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
-        n_eval_episodes=cfg.eval_episodes, log_path=out,
-    )
     remaining = cfg.n_timesteps - int(model.num_timesteps)
     start = time.time()
     interrupted = False
     previous = signal.signal(signal.SIGTERM, _raise_terminate)
     try:
         if remaining > 0:
+            # With reset_num_timesteps=False SB3 trains while num_timesteps < num_timesteps +
+            # remaining, i.e. up to the budget, exactly as an uninterrupted run does.
             model.learn(total_timesteps=remaining, callback=CallbackList([checkpoint, evaluator]),
                         reset_num_timesteps=resume_from is None, tb_log_name="run",
                         progress_bar=s.progress_bar)
     except (KeyboardInterrupt, _Terminate):
         interrupted = True
-        path = checkpoint.save_now()
-        print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {path} "
-              f"(resume with --resume {out})", file=sys.stderr)
+        reached = int(model.num_timesteps)
+        path = _save_interrupted(checkpoint, model)
+        dropped = reached - int(model.num_timesteps)
+        print(f"interrupted at {reached} steps; saved the last completed update ({model.num_timesteps} steps"
+              + (f"; the {dropped} steps of the unfinished rollout are dropped" if dropped else "")
+              + f") to {path} (resume with --resume {out})", file=sys.stderr)
     except Exception:
-        path = checkpoint.save_now()  # whatever went wrong, keep the work done so far
+        path = _save_interrupted(checkpoint, model)  # whatever went wrong, keep the work done so far
         print(f"training failed at {model.num_timesteps} steps; checkpoint saved to {path} "
               f"(resume with --resume {out})", file=sys.stderr)
         raise
@@ -229,9 +286,24 @@ def train(s: TrainSettings) -> TrainResult:
                     {**meta, "kind": "final", "wall_s": wall, "machine": machine_description()})
     run_info.update({"finished": time.strftime("%Y-%m-%d %H:%M:%S"), "wall_s": wall,
                      "num_timesteps": int(model.num_timesteps), "interrupted": interrupted})
-    write_json_atomic(run_file, run_info)
+    write_json(run_file, run_info)
     best = out / "best" if (out / "best" / MODEL_FILE).is_file() else None
     return TrainResult(out, final, best, int(model.num_timesteps), wall, interrupted)
+
+
+def _check_budget(checkpoint: Path, done: int, budget: int) -> None:
+    if done > budget:
+        raise ValueError(
+            f"checkpoint {checkpoint} has already trained {done} steps, more than the budget of "
+            f"{budget} (--timesteps); pass --timesteps {done} or more to resume it"
+        )
+
+
+def _save_interrupted(checkpoint: AtomicCheckpointCallback, model: Any) -> Path:
+    """The checkpoint of an interrupted or failed run, at its last completed update."""
+    if checkpoint.model is None:  # stopped before learn() handed the callbacks the model
+        checkpoint.model = model
+    return checkpoint.save_now(completed=True)
 
 
 def _raise_terminate(signum: int, frame: Any) -> None:

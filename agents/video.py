@@ -6,12 +6,12 @@ affordance mask on the object there). Files are written atomically.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from openad_gym.atomic import write_with
 
 
 class EpisodeRecorder:
@@ -49,24 +49,14 @@ class EpisodeRecorder:
 
         stem = Path(stem)
         stem.parent.mkdir(parents=True, exist_ok=True)
-        gif = _atomic(stem.with_suffix(".gif"), lambda p: iio.imwrite(p, np.stack(self.frames), duration=80, loop=0))
+        gif = write_with(stem.with_suffix(".gif"), lambda p: iio.imwrite(p, np.stack(self.frames), duration=80, loop=0))
         strip = self.strip(n_strip)
         if title:
             strip = _with_title(strip, title)
-        png = _atomic(stem.with_name(stem.name + "_strip.png"), lambda p: iio.imwrite(p, strip))
+        png = write_with(stem.with_name(stem.name + "_strip.png"), lambda p: iio.imwrite(p, strip))
         return {"gif": gif, "strip": png}
 
 
-def _atomic(path: Path, write: Any) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def _with_title(image: np.ndarray, title: str) -> np.ndarray:
@@ -87,4 +77,4 @@ def stack_strips(paths: list[Path], out: Path | str) -> Path:
     padded = [np.pad(im, ((0, 0), (0, width - im.shape[1]), (0, 0)), constant_values=255) for im in images]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    return _atomic(out, lambda p: iio.imwrite(p, np.concatenate(padded, axis=0)))
+    return write_with(out, lambda p: iio.imwrite(p, np.concatenate(padded, axis=0)))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium
@@ -24,91 +24,22 @@ from gymnasium import spaces
 
 from openad_gym.control.ik import IKConfig, IKController
 from openad_gym.control.robot import MAX_OPENING
-from openad_gym.envs.affordance_view import (LABEL_SETS, PERCEPTION_MODES, AffordancePerceiver, AffordanceView,
-                                             ground_truth_in_region, moved_since)
-from openad_gym.envs.goals import Goal, can_draw, goals_for_category, resolve_goal_set, restrict_goals
+from openad_gym.envs.affordance_view import AffordancePerceiver, AffordanceView, ground_truth_in_region, moved_since
+from openad_gym.envs.config import CONTROL_MODES, GRASP_PRIMITIVE, EnvConfig, check_placement
+from openad_gym.envs.goals import UNREACHABLE, Goal, can_draw, goals_for_category, resolve_goal_set, restrict_goals
 from openad_gym.envs.ground_truth import GroundTruthRegion
 from openad_gym.envs.observations import ObservationBuilder, ObservationConfig, Proprio, RegionSummary, project_scores
-from openad_gym.envs.rewards import check_reward_mode
 from openad_gym.envs.scene import Scene, SceneConfig, ik_spec
 from openad_gym.envs.success import ContactReader, Contacts
 from openad_gym.envs.zoom import zoomed_capture
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import make_depth_camera
-from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, TABLETOP_CATEGORIES, check_category
+from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, check_category
 
-CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw", "pd_ee_delta_pos_yaw_grasp")
-GRASP_PRIMITIVE = "pd_ee_delta_pos_yaw_grasp"
-"""Grasp only: move and turn with the gripper open; the last action entry > 0 runs the scripted
-close-lift-hold primitive (envs/grasp.py)."""
 RENDER_MODES = ("rgb_array", "depth_array", "human")
 RESET_OPTIONS = ("category", "goal", "affordance", "object_params", "object_pose")
 MAX_REDRAWS = 20
 MIN_VISIBLE_GOAL_PIXELS = 8  # ground-truth goal pixels the reset view must hold (zoomed 96 x 96 view)
-
-
-@dataclass
-class EnvConfig:
-    """Every ``gymnasium.make`` keyword of the OpenAD envs (ManiSkill3-style mode keywords first)."""
-
-    obs_mode: str = "state"  # "state" | "depth" | "pointcloud"
-    control_mode: str = "pd_ee_delta_pos"  # or "pd_ee_delta_pos_yaw" (+ yaw rate), "pd_ee_delta_pos_yaw_grasp"
-    reward_mode: str = "dense"  # "dense" | "sparse"
-    perception: str = "detector"  # "detector" (shipped checkpoint) | "oracle" (ground-truth labels)
-    detector: Any = None  # a loaded AffordanceDetector (overrides ``checkpoint``)
-    checkpoint: str = "default"  # path of a detector checkpoint, or the shipped "default"
-    label_set: str = "goal+none"  # detector labels per goal, see envs/affordance_view.py
-    goal_set: Any = "train"  # "train" | "synonyms" | "all" | a goal file | [(phrase, affordance), ...]
-    categories: tuple[str, ...] | None = None  # default: vocabulary.TABLETOP_CATEGORIES
-    num_points: int = 2048  # points of the perceived cloud (and of the pointcloud observation)
-    top_k: int = 16  # region points in the state observation
-    goal_embedding: bool = False  # add the goal phrase's text embedding to the observation
-    image_size: tuple[int, int] = (64, 48)  # (width, height) of the depth observation
-    zoom_resolution: int = 96  # square ray-cast view of the object used for perception at reset
-    depth_backend: str = "raycast"  # depth observation back-end: "raycast" | "gl" | "auto"
-    terminate_on_success: bool = True
-    max_delta: float = 0.02  # m of tool-centre motion per step at |action| = 1
-    max_yaw_delta: float = 0.15  # rad per step at |action| = 1 (pd_ee_delta_pos_yaw)
-    target_clip: float = 0.04  # the commanded target stays this close (m) to the measured tool
-    reperceive_distance: float = 0.03  # re-run perception once the object moved this far (m)
-    reperceive_angle: float = 0.35  # ... or turned this much (rad)
-    object_x: tuple[float, float] = (0.52, 0.7)  # object placement range on the table (world x, m)
-    object_y: tuple[float, float] = (-0.15, 0.15)
-    render_size: tuple[int, int] = (320, 240)
-    render_mask: bool = True  # overlay the predicted affordance mask on rgb_array frames
-    ik_iterations: int = 1  # mink iterations a step (2 tracks no better at 20 Hz and costs 15% more)
-    reachable_goals: bool = True  # redraw a drawn episode whose goal region no finger can reach or the camera cannot see
-    scene: SceneConfig | None = None
-
-    def __post_init__(self) -> None:
-        if self.control_mode not in CONTROL_MODES:
-            raise ValueError(f"unknown control_mode {self.control_mode!r}; use one of {CONTROL_MODES}")
-        check_reward_mode(self.reward_mode)
-        if self.perception not in PERCEPTION_MODES:
-            raise ValueError(f"unknown perception {self.perception!r}; use one of {PERCEPTION_MODES}")
-        if self.label_set not in LABEL_SETS:
-            raise ValueError(f"unknown label_set {self.label_set!r}; use one of {LABEL_SETS}")
-        if self.categories is None:
-            self.categories = TABLETOP_CATEGORIES
-        if isinstance(self.categories, str):
-            self.categories = (self.categories,)
-        self.categories = tuple(check_category(c) for c in self.categories)
-        if not self.categories:
-            raise ValueError("categories is empty")
-        for name in ("max_delta", "target_clip", "reperceive_distance", "reperceive_angle"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.zoom_resolution < 16:
-            raise ValueError(f"zoom_resolution must be >= 16, got {self.zoom_resolution}")
-
-    @classmethod
-    def from_kwargs(cls, kwargs: dict[str, Any]) -> "EnvConfig":
-        """Build from make() keywords; an unknown keyword is a ValueError listing the known ones."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(kwargs) - known)
-        if unknown:
-            raise ValueError(f"unknown env keyword {unknown[0]!r}; known: {', '.join(sorted(known))}")
-        return cls(**kwargs)
 
 
 @dataclass
@@ -181,6 +112,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self._steps = 0
         self._n_perceptions = 0
         self._observable = False
+        self._ended = False
 
     # Construction helpers ------------------------------------------------------------------------
     def _load_detector(self):
@@ -206,6 +138,8 @@ class OpenADBaseEnv(gymnasium.Env):
     # Reset -------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict such as {{'category': 'Mug'}}, got {options!r}")
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
@@ -222,6 +156,14 @@ class OpenADBaseEnv(gymnasium.Env):
             self._observable = self._goal_observable()
             if self._observable:
                 break
+        if self.cfg.reachable_goals and not self._observable:
+            why = ("no finger can reach its region" if len(self.episode.reachable) == 0
+                   else "the camera sees too little of its region")
+            gymnasium.logger.warn(
+                f"reset: goal {self.episode.goal.phrase!r} on this {self.episode.category} is not observable "
+                f"({why}) after {tries} draw(s); info['goal_observable'] is False"
+            )
+        self._ended = False
         self._reader = ContactReader(self.scene.model, self._finger_geoms(), list(self.scene.object_geom_ids),
                                      self.scene.object_body_id, pad_geoms=list(self.scene.pad_geom_ids))
         self._steps = 0
@@ -270,6 +212,8 @@ class OpenADBaseEnv(gymnasium.Env):
 
     def _choose_goal(self, options: dict) -> tuple[str, Goal]:
         if "category" in options:
+            if not isinstance(options["category"], str):
+                raise ValueError(f"category must be a category name, got {options['category']!r}")
             category = check_category(options["category"])
         elif "goal" in options or "affordance" in options:
             category = None
@@ -318,13 +262,23 @@ class OpenADBaseEnv(gymnasium.Env):
                 f"goal {goal.phrase!r} ({goal.affordance}) cannot be scored on a {category}: "
                 f"it has {', '.join(CATEGORY_AFFORDANCES[category])}"
             )
+        if (category, goal.affordance) in UNREACHABLE:
+            why = (f"goal {goal.phrase!r} ({goal.affordance}) on a {category} is unreachable: no finger can touch "
+                   f"that region as the object rests on the table (envs/goals.py: UNREACHABLE)")
+            if self.cfg.reachable_goals:
+                raise ValueError(why + "; make the env with reachable_goals=False to draw it anyway")
+            gymnasium.logger.warn(why)
         return category, goal
 
     def _choose_pose(self, options: dict) -> tuple[float, float, float]:
         if "object_pose" in options:
-            pose = np.asarray(options["object_pose"], dtype=float).ravel()
+            try:
+                pose = np.asarray(options["object_pose"], dtype=float).ravel()
+            except (TypeError, ValueError):
+                pose = np.zeros(0)
             if pose.shape != (3,) or not np.all(np.isfinite(pose)):
                 raise ValueError(f"object_pose must be (x, y, yaw) finite, got {options['object_pose']!r}")
+            check_placement(float(pose[0]), float(pose[1]), self.scene_cfg, what="object_pose")
             return float(pose[0]), float(pose[1]), float(pose[2])
         x = float(self.np_random.uniform(*self.cfg.object_x))
         y = float(self.np_random.uniform(*self.cfg.object_y))
@@ -359,12 +313,19 @@ class OpenADBaseEnv(gymnasium.Env):
 
     # Step --------------------------------------------------------------------------------------
     def step(self, action):
-        if self.episode is None:
-            raise RuntimeError("call reset() before step()")
+        self._require_running()
         a = self._check_action(action)
         self._apply_action(a)
         self._steps += 1
         return self._finish_step(self._check_failure())
+
+    def _require_running(self) -> None:
+        """Gymnasium's contract: no step before reset(), nor after the episode ended (no reward twice)."""
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError("the episode has ended (terminated, or truncated by a failure); call reset() "
+                               "before step()")
 
     def _finish_step(self, failure: str | None):
         """The step's outcome once the sim has run: contacts, success, reward, re-perception, obs."""
@@ -383,6 +344,7 @@ class OpenADBaseEnv(gymnasium.Env):
             self._last_obs = obs
         terminated = bool(success and self.cfg.terminate_on_success)
         truncated = failure is not None
+        self._ended = terminated or truncated
         info = self._info(contacts, success, failure)
         if self.render_mode == "human":
             self.render()

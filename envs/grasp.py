@@ -56,8 +56,9 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self._attempts = 0
 
     def step(self, action):
-        if self.cfg.control_mode != GRASP_PRIMITIVE or self.episode is None:
+        if self.cfg.control_mode != GRASP_PRIMITIVE:
             return super().step(action)
+        self._require_running()
         a = self._check_action(action)
         if a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
             return super().step(action)

@@ -29,3 +29,25 @@ def test_ppo_trains_briefly_on_touch_and_evaluates(tmp_path):
     res = evaluate(EvalSettings(env_id="OpenADTouch-v0", policy=str(run.final), episodes=1,
                                 perceptions=("oracle",), progress_bar=False))
     assert res.records[0].policy.startswith("ppo:")
+
+
+def test_env_keywords_are_read_from_the_env_config():
+    from openad_gym.agents.envs import check_env_kwargs, env_keywords
+
+    touch = env_keywords("OpenADTouch-v0")
+    assert touch is not None and touch["control_mode"] == "pd_ee_delta_pos" and touch["obs_mode"] == "state"
+    assert "render_mode" in touch and "perception" in touch
+    check_env_kwargs("OpenADGrasp-v0", {"control_mode": "pd_ee_delta_pos_yaw", "max_episode_steps": 5})
+    with pytest.raises(ValueError, match="unknown env keyword 'foo' for OpenADGrasp-v0; known: .*obs_mode"):
+        check_env_kwargs("OpenADGrasp-v0", {"foo": 1})
+
+
+def test_shipped_touch_policy_is_refused_on_grasp(capsys):
+    from openad_gym.agents.policies import shipped_policy_dir
+    from openad_gym.cli import main
+
+    touch = shipped_policy_dir("OpenADTouch-v0")
+    if not (touch / "policy.json").is_file():
+        pytest.skip("no shipped Touch policy")
+    assert main(["evaluate", "--env", "OpenADGrasp-v0", "--policy", str(touch), "--episodes", "1"]) == 2
+    assert "trained on OpenADTouch-v0, not OpenADGrasp-v0" in capsys.readouterr().err

@@ -8,6 +8,9 @@ does, gripper frame = world axes here) and the info dict the same keys as the re
 
 from __future__ import annotations
 
+import os
+import signal
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -15,6 +18,8 @@ from gymnasium import spaces
 from openad_gym.vocabulary import AFFORDANCES
 
 TOY_ID = "ToyTouch-v0"
+TOY_OTHER_ID = "ToyReach-v0"
+"""The same toy under another id (a policy trained on one is refused on the other)."""
 TOY_CATEGORIES = ("Mug", "Bottle", "Knife")
 
 
@@ -25,7 +30,7 @@ class ToyTouchEnv(gym.Env):
 
     def __init__(self, perception: str = "detector", obs_mode: str = "state", reward_mode: str = "dense",
                  render_mode: str | None = None, extra_obs: int = 0, interrupt_at: int = 0,
-                 missing_detector: bool = False, crash_at: int = 0):
+                 missing_detector: bool = False, crash_at: int = 0, sigint_at: int = 0):
         if perception not in ("detector", "oracle"):
             raise ValueError(f"unknown perception {perception!r}")
         if perception == "detector" and missing_detector:  # like the real envs without a checkpoint
@@ -33,6 +38,7 @@ class ToyTouchEnv(gym.Env):
         self.perception = perception
         self.interrupt_at = interrupt_at  # raise KeyboardInterrupt at this step count (tests resume)
         self.crash_at = crash_at  # raise RuntimeError at this step count (tests error recovery)
+        self.sigint_at = sigint_at  # send this process a real SIGINT at this step count (tests Ctrl-C)
         self.steps = 0
         self.render_mode = render_mode
         self.categories = TOY_CATEGORIES
@@ -88,6 +94,8 @@ class ToyTouchEnv(gym.Env):
         self.steps += 1
         if self.interrupt_at and self.steps == self.interrupt_at:
             raise KeyboardInterrupt
+        if self.sigint_at and self.steps == self.sigint_at:
+            os.kill(os.getpid(), signal.SIGINT)
         if self.crash_at and self.steps % self.crash_at == 0:
             raise RuntimeError("toy simulation went unstable")
         action = np.clip(np.asarray(action, dtype=np.float64), -1, 1)
@@ -107,9 +115,10 @@ class ToyTouchEnv(gym.Env):
 
 
 def register_toy() -> str:
-    """Register ``ToyTouch-v0`` once; returns its id."""
-    if TOY_ID not in gym.registry:
-        gym.register(TOY_ID, entry_point=ToyTouchEnv, max_episode_steps=40)
+    """Register ``ToyTouch-v0`` (and ``ToyReach-v0``, the same env) once; returns the first id."""
+    for env_id in (TOY_ID, TOY_OTHER_ID):
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=ToyTouchEnv, max_episode_steps=40)
     return TOY_ID
 
 

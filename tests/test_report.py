@@ -67,3 +67,18 @@ def test_interval_contains_the_rate_and_all_zero_charts_draw(tmp_path):
         assert lo <= k / n <= hi
     recs = [_rec(i, "grasp", True, "Mug", False) for i in range(7)]
     assert plot_success(summarize(recs), tmp_path / "c.png").is_file()
+
+
+def test_report_files_are_mode_0644_under_a_private_umask(tmp_path):
+    import os
+    import stat
+
+    recs = [_rec(i, "grasp", True, "Mug", i % 2 == 0) for i in range(4)]
+    old = os.umask(0o077)
+    try:
+        paths = write_report(recs, tmp_path / "rep", {"x": 1})
+    finally:
+        os.umask(old)
+    assert set(paths) == {"json", "csv", "episodes_csv", "chart"}
+    for path in paths.values():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o644, path

@@ -73,10 +73,50 @@ def test_bert_mean_pooling_option(tiny_bert):
 
 
 @pytest.mark.parametrize("bad,msg", [([], "empty label list"), (["grasp", " "], "empty string"),
-                                     ("grasp", "single string"), ([3], "not a string")])
+                                     ("grasp,", "one string with commas"), ("", "label 0 is an empty"),
+                                     (b"grasp", "bytes"), ([3], "not a string")])
 def test_bad_phrases(bad, msg):
     with pytest.raises(ValueError, match=msg):
         check_phrases(bad)
+
+
+def test_a_string_is_one_phrase_not_characters(tiny_bert):
+    """Issue: a bare str was split into characters; now it is one phrase (with a comma, an error)."""
+    assert check_phrases("grasp") == ["grasp"]
+    assert check_phrases("take a seat") == ["take a seat"]
+    assert check_phrases(("grasp", "pour")) == ["grasp", "pour"]
+    assert check_phrases(["hold, then pour"]) == ["hold, then pour"]  # a list is taken as is
+    with pytest.raises(ValueError, match=r"one string with commas; pass a list of phrases, e.g. \['grasp', 'pour'\]"):
+        check_phrases("grasp, pour")
+    enc = load_text_encoder("bert", tiny_bert)
+    assert enc.encode("grasp").shape == (1, enc.dim)
+    assert torch.allclose(enc.encode("grasp"), enc.encode(["grasp"]))
+
+
+def test_lru_cache_keeps_the_most_recently_used():
+    cache = text.LRUCache(2)
+    cache.put("a", 1)
+    cache.put("b", 2)
+    assert cache.get("a") == 1  # a is now the most recent
+    cache.put("c", 3)
+    assert len(cache) == 2 and "b" not in cache and cache.get("a") == 1 and cache.get("c") == 3
+    with pytest.raises(ValueError, match="cache size must be >= 1, got 0"):
+        text.LRUCache(0)
+
+
+def test_phrase_cache_is_bounded_and_results_unchanged(tiny_bert):
+    """Issue: every phrase ever encoded stayed cached (RSS grew with each new goal phrase)."""
+    enc = load_text_encoder("bert", tiny_bert)
+    assert enc.cache_size == text.CACHE_SIZE == 1024
+    phrases = [f"{a} {b} {c} {d}" for a in WORDS for b in WORDS for c in WORDS for d in WORDS[:3]][:1100]
+    assert len(set(phrases)) == 1100 > enc.cache_size
+    first = torch.cat([enc.encode(phrases[i:i + 100]) for i in range(0, 1100, 100)])
+    assert len(enc._cache) == enc.cache_size
+    fresh = load_text_encoder("bert", tiny_bert)
+    assert torch.allclose(first, fresh.encode(phrases), atol=1e-5)
+    assert len(fresh._cache) == fresh.cache_size  # one call with more phrases than the bound works too
+    again = enc.encode(phrases[:50])  # evicted long ago: computed afresh, same values
+    assert torch.allclose(again, first[:50], atol=1e-5) and len(enc._cache) == enc.cache_size
 
 
 def test_missing_weights_name_the_cache_entry(tmp_path, monkeypatch):

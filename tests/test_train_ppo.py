@@ -82,9 +82,10 @@ def test_interrupted_run_saves_a_checkpoint_and_resumes_to_the_total(hp, tmp_pat
     assert res.interrupted and not (out / "final").exists()
     ckpt = checkpoint_dirs(out / "checkpoints")[-1]
     steps = read_meta(ckpt)["num_timesteps"]
-    assert 256 <= steps < 512  # one rollout of 2 x 128 done, the second cut off
+    # one rollout of 2 x 128 done and trained on; the second, cut off at ~298 steps, is dropped
+    assert steps == res.num_timesteps == 256 and ckpt.name == "step_256"
     res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
-    assert not res.interrupted and res.num_timesteps >= 512
+    assert not res.interrupted and res.num_timesteps == 512
     assert read_meta(out / "final")["num_timesteps"] == res.num_timesteps
 
 
@@ -109,3 +110,59 @@ def test_env_errors_during_training_and_evaluation_do_not_stop_the_run(hp, tmp_p
     # and the eval env's episodes still count (Monitor sees the truncation)
     res = train(_settings(hp, tmp_path / "run", env_kwargs={"crash_at": 30}))
     assert res.num_timesteps == 512 and (tmp_path / "run" / "final" / "model.zip").is_file()
+
+
+@pytest.mark.parametrize("budget", [600, 512])
+def test_resumed_run_ends_at_the_same_step_count_as_an_uninterrupted_one(hp, tmp_path, budget):
+    # 600 is not a multiple of the 256-step rollout: SB3 stops after the rollout that crosses it
+    straight = train(_settings(hp, tmp_path / "straight", timesteps=budget))
+    assert straight.num_timesteps == 768 if budget == 600 else 512
+    out = tmp_path / "cut"
+    cut = train(_settings(hp, out, timesteps=budget, env_kwargs={"interrupt_at": 150}))
+    assert cut.interrupted and cut.num_timesteps == 256  # the last completed update, not ~298
+    assert json.loads((out / "run.json").read_text())["num_timesteps"] == 256
+    # without --timesteps a resume trains to the checkpoint's own budget
+    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
+    assert res.num_timesteps == straight.num_timesteps
+    assert read_meta(out / "final")["num_timesteps"] == straight.num_timesteps
+    # and with the budget given again, from a periodic checkpoint, the same
+    res = train(_settings(hp, tmp_path / "again", timesteps=budget, env_kwargs={"interrupt_at": 0},
+                          resume=tmp_path / "straight" / "checkpoints" / "step_256"))
+    assert res.num_timesteps == straight.num_timesteps
+
+
+def test_periodic_checkpoints_are_taken_between_updates(hp, tmp_path):
+    # checkpoint_freq 100 is due mid-rollout; the checkpoint waits for the update to finish
+    out = tmp_path / "run"
+    train(_settings(hp, out, checkpoint_freq=100))
+    assert [p.name for p in checkpoint_dirs(out / "checkpoints")] == ["step_256", "step_512"]
+
+
+def test_resume_with_a_budget_below_the_steps_done_is_refused(hp, tmp_path):
+    train(_settings(hp, tmp_path / "run", timesteps=256))
+    ckpt = checkpoint_dirs(tmp_path / "run" / "checkpoints")[-1]
+    new = tmp_path / "resumed"
+    with pytest.raises(ValueError, match=r"already trained 256 steps, more than the budget of 100.*256 or more"):
+        train(_settings(hp, new, timesteps=100, resume=ckpt))
+    assert not new.exists()
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*"))
+    with pytest.raises(ValueError, match="more than the budget of 100"):
+        train(_settings(hp, None, timesteps=100, resume=tmp_path / "run"))
+    assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*")) == before
+
+
+def test_sigint_stops_the_cli_with_exit_code_130_and_a_resumable_checkpoint(hp, tmp_path, capsys):
+    import signal
+
+    from openad_gym.cli import main
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # a real Ctrl-C below
+    out = tmp_path / "run"
+    args = ["train", "--env", TOY_ID, "--hyperparams", str(hp), "--out", str(out), "--seed", "3",
+            "--no-progress"]
+    assert main(args + ["--env-kwargs", '{"sigint_at": 150}']) == 130
+    captured = capsys.readouterr()
+    assert "interrupted at" in captured.err and "interrupted: 256 steps" in captured.out
+    assert not (out / "final").exists()
+    assert main(args + ["--resume", str(out), "--env-kwargs", '{"sigint_at": 0}']) == 0
+    assert read_meta(out / "final")["num_timesteps"] == 512

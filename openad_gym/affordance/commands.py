@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from openad_gym.affordance.augment import ROTATIONS, AugmentConfig
@@ -11,6 +12,9 @@ from openad_gym.affordance.backbones import BACKBONES
 from openad_gym.affordance.dataset import TASKS
 from openad_gym.affordance.model import HEADS, TEMPERATURES
 from openad_gym.affordance.text import TEXT_ENCODERS
+
+INTERRUPTED = 130
+"""Exit code of a training stopped by SIGINT / SIGTERM (its last.pt resumes it), as ``openad-gym train``."""
 
 
 def _csv(value: str) -> list[str]:
@@ -39,7 +43,7 @@ def _add_train_options(p: argparse.ArgumentParser) -> None:
     d("--max-minutes", type=float, default=None, help="stop (resumably) after this wall time")
     d("--max-steps-per-epoch", type=int, default=None)
     d("--checkpoint-every", type=int, default=100, help="steps between mid-epoch checkpoints")
-    d("--threads", type=int, default=None, help="torch CPU threads")
+    d("--threads", type=int, default=None, help="torch CPU threads (>= 1; default: torch's choice)")
     d("--device", default="auto")
     d("--bf16", action="store_true", help="bfloat16 autocast for training steps")
     d("--no-val-open", action="store_true", help="skip the synonym score during validation")
@@ -116,18 +120,22 @@ def run_train(args: argparse.Namespace) -> int:
         raise FileExistsError(f"{last} exists: pass --resume to continue that run, or choose another --out")
     if args.resume and not last.is_file():
         raise FileNotFoundError(f"--resume: no {last} to continue from")
-    summary = train(cfg)
+    try:
+        summary = train(cfg)
+    except KeyboardInterrupt:  # outside the training steps (they save and return instead)
+        print("openad-gym: interrupted", file=sys.stderr)
+        return INTERRUPTED
     print(json.dumps(summary, indent=2))
-    return 0
+    return INTERRUPTED if summary.get("interrupted") else 0
 
 
 def run_eval(args: argparse.Namespace) -> int:
     from openad_gym.affordance.detector import AffordanceDetector, default_checkpoint_path
     from openad_gym.affordance.evaluate import EvalConfig, evaluate, write_results
 
-    det = AffordanceDetector.load(args.checkpoint)
     cfg = EvalConfig(data=args.data, split=args.split, task=args.task, labels=args.labels, rotation=args.rotation,
                      categories=tuple(args.categories), seed=args.seed, batch_size=args.batch_size)
+    det = AffordanceDetector.load(args.checkpoint)
     result, md = evaluate(det, cfg, progress=not args.no_progress)
     ckpt = default_checkpoint_path() if args.checkpoint == "default" else Path(args.checkpoint)
     tag = Path(args.labels).stem if args.labels not in ("closed", "open") else args.labels
@@ -144,6 +152,8 @@ def run_show(args: argparse.Namespace) -> int:
     from openad_gym.affordance.show import render_heatmaps, resolve_category
 
     category = resolve_category(args.category)
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
     det = AffordanceDetector.load(args.checkpoint)
     out = args.out or f"detector_{category.lower()}.png"
     path = render_heatmaps(det, category, args.labels, out, seed=args.seed, partial=args.partial,
@@ -155,6 +165,10 @@ def run_show(args: argparse.Namespace) -> int:
 def run_table_cmd(args: argparse.Namespace) -> int:
     from openad_gym.affordance.table import run_table
 
-    md = run_table(_train_config(args), args.variants, split=args.split, progress=not args.no_progress)
+    try:
+        md = run_table(_train_config(args), args.variants, split=args.split, progress=not args.no_progress)
+    except KeyboardInterrupt as err:
+        print(f"openad-gym: interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
+        return INTERRUPTED
     print(md)
     return 0

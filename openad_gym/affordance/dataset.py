@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from openad_gym.affordance.detector import MIN_POINTS
 from openad_gym.data.formats import OpenADDataset, data_file, read_openad
 from openad_gym.vocabulary import NUM_CLASSES, TRAIN_LABELS
 
@@ -82,6 +83,10 @@ def load_split(data: str | Path, split: str, task: str = "full_shape",
         key = _category_key(s.category)
         if (keep is not None and key not in keep) or key in drop:
             continue
+        if len(s.coords) < MIN_POINTS:
+            view = "" if s.view_id is None else f" view {s.view_id}"
+            raise ValueError(f"{data} {split}: {s.shape_id}{view} has {len(s.coords)} points; the detector "
+                             f"needs at least {MIN_POINTS} (rebuild the data with more --points)")
         out.coords.append(np.ascontiguousarray(s.coords, dtype=np.float32))
         out.labels.append(np.asarray(s.labels, dtype=np.int64))
         out.soft.append(s.soft)

@@ -4,9 +4,20 @@
     probs = det.predict(points, ["grasp", "pour"])    # (N, 2) probabilities, rows sum to 1
 
 Points may be in any frame and at any scale and count: each cloud is centred on its mean and
-scaled into the unit sphere (as OpenAD's loader does), reduced to the model's point count by
-deterministic farthest point sampling (or tiled up when smaller), scored, and the scores are
-copied back to every input point from its nearest sampled point.
+scaled into the unit sphere (as OpenAD's loader does; in float64, so a cloud far from the origin
+keeps its detail), reduced to the model's point count by deterministic farthest point sampling
+(or tiled up when smaller), scored, and the scores are copied back to every input point from its
+nearest sampled point. Stray points far from the object (:func:`inlier_mask`) are left out of the
+centre, the scale and the network's input, and get the scores of their nearest sampled point;
+a clean cloud has none, and is normalised exactly as in training.
+
+Labels are a list of phrases, or one str for one phrase (``"grasp"`` means ``["grasp"]``; a str
+with a comma is an error, see :func:`~openad_gym.affordance.text.check_phrases`).
+
+A process forked after torch ran multi-threaded (``gymnasium.make_vec(..., vectorization_mode=
+"async")`` forks its workers after building one env in the parent) would hang in its first
+parallel torch op, because OpenMP's thread pool does not survive ``fork``: forked children of a
+process that imported this module run torch on one thread (:func:`_one_thread_after_fork`).
 """
 
 from __future__ import annotations
@@ -22,10 +33,18 @@ from scipy.spatial import cKDTree
 from openad_gym.affordance.checkpoint import model_from_checkpoint, read_checkpoint
 from openad_gym.affordance.model import OpenADModel
 from openad_gym.affordance.pointops import farthest_point_sample
-from openad_gym.affordance.text import TextEncoder, check_phrases, shared_text_encoder
+from openad_gym.affordance.text import LRUCache, TextEncoder, check_phrases, shared_text_encoder
 from openad_gym.vocabulary import TRAIN_LABELS
 
 MIN_POINTS = 16
+
+
+def _one_thread_after_fork() -> None:
+    """In a forked child: torch on one thread, so no op waits on the parent's OpenMP pool."""
+    torch.set_num_threads(1)
+
+
+os.register_at_fork(after_in_child=_one_thread_after_fork)
 DEFAULT_NAME = "detector.pt"
 TRAIN_COMMAND = (
     "openad-gym data build --out data/procedural && "
@@ -42,28 +61,85 @@ def default_checkpoint_path() -> Path:
     return Path(openad_gym.assets.__file__).resolve().parent / "detector" / DEFAULT_NAME
 
 
-def check_points(points: np.ndarray, name: str = "points") -> np.ndarray:
-    """``points`` as a finite float32 (N, 3) array with N >= 16, or a ValueError saying why not."""
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+OUTLIER_PERCENTILE = 95.0
+OUTLIER_FACTOR = 3.0
+"""A point is an outlier when its distance from the cloud's median exceeds ``OUTLIER_FACTOR`` times
+the ``OUTLIER_PERCENTILE``-th percentile of those distances (clean object clouds stay below 1.8)."""
+LABEL_CACHE_SIZE = 1024
+"""Label lists whose embeddings a detector keeps (least recently used dropped first)."""
+
+
+def check_batch_size(batch_size: int) -> int:
+    """``batch_size`` if it is an integer >= 1, else a ValueError naming it."""
+    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+    return int(batch_size)
+
+
+def _checked(points: np.ndarray, name: str) -> np.ndarray:
+    """``points`` as a finite float64 (N, 3) array within the float32 range, N >= 16, or a ValueError."""
     arr = np.asarray(points)
-    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number):
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
         raise ValueError(f"{name} must be a numeric (N, 3) array, got dtype {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
     if arr.shape[0] < MIN_POINTS:
         raise ValueError(f"{name} has {arr.shape[0]} points; the detector needs at least {MIN_POINTS}")
-    if not np.isfinite(arr).all():
-        bad = int((~np.isfinite(arr)).any(1).sum())
+    arr = arr.astype(np.float64, copy=False)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        bad = int((~finite).any(1).sum())
         raise ValueError(f"{name} holds {bad} points with NaN or infinite coordinates")
-    return arr.astype(np.float32, copy=False)
+    big = float(np.abs(arr).max())
+    if big > FLOAT32_MAX:
+        raise ValueError(f"{name} has a coordinate of magnitude {big:.3g}, beyond the float32 range "
+                         f"(|x| <= {FLOAT32_MAX:.3g})")
+    return arr
+
+
+def check_points(points: np.ndarray, name: str = "points") -> np.ndarray:
+    """``points`` as a finite float32 (N, 3) array with N >= 16, or a ValueError saying why not.
+
+    (The detector itself keeps float64 until the cloud is centred, so far-away clouds keep
+    their detail; this returns float32 for callers that want the checked array.)
+    """
+    return _checked(points, name).astype(np.float32)
+
+
+def inlier_mask(points: np.ndarray) -> np.ndarray:
+    """(N,) bool, False for outliers: points farther from the cloud's (per-axis) median than
+    ``OUTLIER_FACTOR`` x the 95th percentile of the distances. All True for clean clouds."""
+    pts = np.asarray(points, dtype=np.float64)
+    dist = np.sqrt(((pts - np.median(pts, 0)) ** 2).sum(1))
+    ref = float(np.percentile(dist, OUTLIER_PERCENTILE))
+    if ref <= 0:  # most points coincide: no spread to judge outliers by
+        return np.ones(len(pts), dtype=bool)
+    return dist <= OUTLIER_FACTOR * ref
+
+
+def cloud_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(centre, scale, inliers)`` the detector normalises a cloud with, all in float64.
+
+    ``centre`` is the mean of the inliers and ``scale`` the largest inlier distance from it;
+    for a clean cloud (every point an inlier) that is the mean and the farthest point, as in
+    OpenAD's loader and training. Outliers (see :func:`inlier_mask`) do not move either.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    inliers = inlier_mask(pts)
+    core = pts[inliers]
+    centre = core.mean(0)
+    scale = float(np.sqrt(((core - centre) ** 2).sum(1)).max())
+    if not scale > 0:
+        raise ValueError("all points coincide; the cloud has no extent")
+    return centre, scale, inliers
 
 
 def normalize_cloud(points: np.ndarray) -> np.ndarray:
-    """Centre on the mean and scale so the farthest point lies on the unit sphere."""
-    centred = points - points.mean(0, keepdims=True)
-    radius = float(np.sqrt((centred ** 2).sum(1)).max())
-    if radius <= 0:
-        raise ValueError("all points coincide; the cloud has no extent")
-    return (centred / radius).astype(np.float32)
+    """Float32 ``(points - centre) / scale`` with :func:`cloud_frame`'s centre and scale: the
+    inliers fill the unit sphere (outliers land outside it). Centred in float64."""
+    centre, scale, _ = cloud_frame(points)
+    return ((np.asarray(points, dtype=np.float64) - centre) / scale).astype(np.float32)
 
 
 def resample(points: np.ndarray, n: int) -> np.ndarray:
@@ -73,7 +149,20 @@ def resample(points: np.ndarray, n: int) -> np.ndarray:
         return np.arange(n)
     if count < n:
         return np.resize(np.arange(count), n)
-    return farthest_point_sample(torch.from_numpy(points)[None], n)[0].numpy()
+    return farthest_point_sample(torch.from_numpy(np.ascontiguousarray(points, dtype=np.float32))[None], n)[0].numpy()
+
+
+def _back_to_every_point(cloud: np.ndarray, pick: np.ndarray) -> np.ndarray:
+    """For each point of ``cloud``, the position in ``pick`` whose score it gets: its own (first)
+    copy when it was picked, else the nearest picked point."""
+    pos = np.full(len(cloud), -1, dtype=np.int64)
+    picked, first = np.unique(pick, return_index=True)
+    pos[picked] = first
+    rest = np.flatnonzero(pos < 0)
+    if len(rest):
+        _, nearest = cKDTree(cloud[pick]).query(cloud[rest], k=1)
+        pos[rest] = nearest
+    return pos
 
 
 class AffordanceDetector:
@@ -96,7 +185,7 @@ class AffordanceDetector:
         self.text_encoder = text_encoder
         self.labels = tuple(labels)
         self.meta = dict(meta or {})
-        self._label_cache: dict[tuple[str, ...], torch.Tensor] = {}
+        self._label_cache: LRUCache = LRUCache(LABEL_CACHE_SIZE)
 
     # construction ---------------------------------------------------------------------------
     @classmethod
@@ -132,16 +221,19 @@ class AffordanceDetector:
             )
         return cls(model, text_encoder, data["labels"], data.get("meta"), device)
 
-    # inference ------------------------------------------------------------------------------
-    def label_embeddings(self, labels: Sequence[str]) -> torch.Tensor:
-        """(m, D) embeddings of ``labels`` on the model's device (cached per label list)."""
-        key = tuple(check_phrases(list(labels)))
-        if key not in self._label_cache:
-            self._label_cache[key] = self.text_encoder.encode(list(key)).to(self.device)
-        return self._label_cache[key]
+    # inference ---------------------------------------------------------------------------
+    def label_embeddings(self, labels: str | Sequence[str]) -> torch.Tensor:
+        """(m, D) embeddings of ``labels`` on the model's device, cached per label list (the
+        ``LABEL_CACHE_SIZE`` most recently used lists). A str is a comma-separated list."""
+        key = tuple(check_phrases(labels))
+        emb = self._label_cache.get(key)
+        if emb is None:
+            emb = self.text_encoder.encode(list(key)).to(self.device)
+            self._label_cache.put(key, emb)
+        return emb
 
-    def _linear_columns(self, labels: Sequence[str]) -> list[int]:
-        labels = check_phrases(list(labels))
+    def _linear_columns(self, labels: str | Sequence[str]) -> list[int]:
+        labels = check_phrases(labels)
         unknown = [l for l in labels if l not in self.labels]
         if unknown:
             raise ValueError(f"the closed-set linear model knows only {self.labels}; got {unknown}")
@@ -150,8 +242,12 @@ class AffordanceDetector:
     @torch.no_grad()
     def _scores(self, clouds: list[np.ndarray], labels: Sequence[str], batch_size: int) -> list[np.ndarray]:
         n = self.model.cfg.npoints
-        prepared = [normalize_cloud(c) for c in clouds]
-        picks = [resample(c, n) for c in prepared]
+        prepared, picks = [], []
+        for cloud in clouds:  # float64 in, centred before the cast to float32
+            centre, scale, inliers = cloud_frame(cloud)
+            prepared.append(((cloud - centre) / scale).astype(np.float32))
+            core = np.flatnonzero(inliers)
+            picks.append(core[resample(prepared[-1][core], n)])  # outliers never reach the network
         if self.model.cfg.head == "linear":
             cols, text = self._linear_columns(labels), None
         else:
@@ -165,35 +261,36 @@ class AffordanceDetector:
                 logits = logits[:, cols]
             probs = torch.softmax(logits.float(), dim=1).transpose(1, 2).cpu().numpy()  # (b, n, m)
             for j, i in enumerate(chunk):
-                cloud, pick = prepared[i], picks[i]
-                if len(cloud) == n and np.array_equal(pick, np.arange(n)):
-                    out.append(probs[j])
-                elif len(cloud) < n:
-                    out.append(probs[j][: len(cloud)])  # tiling keeps the first copy in order
-                else:
-                    _, nearest = cKDTree(cloud[pick]).query(cloud, k=1)
-                    out.append(probs[j][nearest])
+                out.append(probs[j][_back_to_every_point(prepared[i], picks[i])])
         return out
 
-    def predict(self, points: np.ndarray | Sequence[np.ndarray], labels: Sequence[str],
+    def predict(self, points: np.ndarray | Sequence[np.ndarray], labels: str | Sequence[str],
                 batch_size: int = 16) -> np.ndarray | list[np.ndarray]:
         """Per-point probabilities over ``labels`` (softmax across the list).
 
         ``points``: one (N, 3) cloud -> (N, m) array; a (B, N, 3) array -> (B, N, m) array;
-        a list of (N_i, 3) clouds -> a list of (N_i, m) arrays.
+        a list of (N_i, 3) clouds -> a list of (N_i, m) arrays. Each cloud needs N >= 16 finite
+        points within the float32 range; an empty batch (``[]`` or B = 0) is a ValueError.
+        ``labels``: a list of phrases, or one str read as a comma-separated list (``"grasp"`` is
+        ``["grasp"]``, ``"grasp, pour"`` is ``["grasp", "pour"]``); a list is taken as is.
+        Outliers (see :func:`inlier_mask`) get the scores of their nearest sampled inlier.
         """
-        labels = check_phrases(list(labels))
+        labels = check_phrases(labels)
+        batch_size = check_batch_size(batch_size)
         if isinstance(points, (list, tuple)):
             if not points:
                 raise ValueError("empty batch: give at least one point cloud")
-            clouds = [check_points(p, f"points[{i}]") for i, p in enumerate(points)]
+            clouds = [_checked(p, f"points[{i}]") for i, p in enumerate(points)]
             return self._scores(clouds, labels, batch_size)
         arr = np.asarray(points)
         if arr.ndim == 3:
-            clouds = [check_points(p, f"points[{i}]") for i, p in enumerate(arr)]
+            if arr.shape[0] == 0:
+                raise ValueError(f"empty batch: points has shape {arr.shape}; give at least one point cloud")
+            clouds = [_checked(p, f"points[{i}]") for i, p in enumerate(arr)]
             return np.stack(self._scores(clouds, labels, batch_size))
-        return self._scores([check_points(arr)], labels, batch_size)[0]
+        return self._scores([_checked(arr, "points")], labels, batch_size)[0]
 
-    def segment(self, points: np.ndarray, labels: Sequence[str]) -> np.ndarray:
-        """(N,) index into ``labels`` of the most likely label of each point."""
+    def segment(self, points: np.ndarray, labels: str | Sequence[str]) -> np.ndarray:
+        """(N,) index into ``labels`` of the most likely label of each point (labels as in
+        :meth:`predict`)."""
         return self.predict(points, labels).argmax(1)

@@ -10,19 +10,18 @@ evaluate with ``categories`` set to those.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from openad_gym.affordance.augment import random_rotation
-from openad_gym.affordance.dataset import Split, load_split
-from openad_gym.affordance.detector import AffordanceDetector
+from openad_gym.affordance.augment import ROTATIONS, random_rotation
+from openad_gym.affordance.dataset import TASKS, Split, load_split
+from openad_gym.affordance.detector import AffordanceDetector, check_batch_size
 from openad_gym.affordance.labelsets import LabelSet, resolve_label_set
 from openad_gym.affordance.metrics import SegmentationScores, iou_table, soft_label_scores
+from openad_gym.atomic import write_text
 from openad_gym.vocabulary import AFFORDANCES, NUM_CLASSES, TRAIN_LABELS
 
 
@@ -39,6 +38,16 @@ class EvalConfig:
     seed: int = 0
     batch_size: int = 16
 
+    def __post_init__(self) -> None:
+        self.categories = tuple(self.categories)
+        if self.task not in TASKS:
+            raise ValueError(f"unknown task {self.task!r}; use one of {', '.join(TASKS)}")
+        if self.rotation not in ROTATIONS:
+            raise ValueError(f"unknown rotation {self.rotation!r}; use one of {', '.join(ROTATIONS)}")
+        check_batch_size(self.batch_size)
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+
 
 def class_probabilities(probs: np.ndarray, label_set: LabelSet) -> np.ndarray:
     """(N, 19) class probabilities from (N, P) phrase probabilities (summed per class)."""
@@ -51,6 +60,7 @@ def evaluate_split(det: AffordanceDetector, split: Split, label_set: LabelSet, r
                    seed: int = 0, batch_size: int = 16, progress: bool = True,
                    soft_scores: bool = True) -> tuple[dict, SegmentationScores]:
     """Score ``det`` on every cloud of ``split``; returns (result dict, accumulated counts)."""
+    batch_size = check_batch_size(batch_size)
     scores = SegmentationScores(NUM_CLASSES)
     classes = np.asarray(label_set.classes)
     have_soft = soft_scores and all(s is not None for s in split.soft)
@@ -122,20 +132,8 @@ def report_markdown(result: dict, scores: SegmentationScores, label_set: LabelSe
     return "\n".join(lines) + "\n"
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-    return path
-
-
 def write_results(result: dict, md: str, out: str | Path) -> tuple[Path, Path]:
     """Write ``out``.json and ``out``.md (``out`` without suffix)."""
     out = Path(out)
-    return (write_text_atomic(out.with_suffix(".json"), json.dumps(result, indent=2)),
-            write_text_atomic(out.with_suffix(".md"), md))
+    return (write_text(out.with_suffix(".json"), json.dumps(result, indent=2)),
+            write_text(out.with_suffix(".md"), md))

@@ -18,18 +18,31 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from openad_gym.affordance.text import check_phrases
 from openad_gym.vocabulary import SYNONYM_LABELS, TRAIN_LABELS, affordance_index
 
 
 @dataclass(frozen=True)
 class LabelSet:
-    """Phrases and, for each, the index of its training class in ``TRAIN_LABELS``."""
+    """Phrases and, for each, the index of its training class in ``TRAIN_LABELS``. ``phrases``
+    may be given as one comma-separated str (``"grasp, pour"``), as everywhere labels are taken."""
 
     name: str
     phrases: tuple[str, ...]
     classes: tuple[int, ...]
 
     def __post_init__(self) -> None:
+        if isinstance(self.phrases, str):
+            object.__setattr__(self, "phrases", tuple(check_phrases(self.phrases)))
+        if isinstance(self.classes, int):
+            object.__setattr__(self, "classes", (self.classes,))
+        object.__setattr__(self, "phrases", tuple(self.phrases))
+        object.__setattr__(self, "classes", tuple(int(c) for c in self.classes))
+        if self.phrases:
+            check_phrases(self.phrases)
+        for c in self.classes:
+            if not 0 <= c < len(TRAIN_LABELS):
+                raise ValueError(f"label set {self.name!r}: class index {c} is not in 0..{len(TRAIN_LABELS) - 1}")
         if not self.phrases or len(self.phrases) != len(self.classes):
             raise ValueError(f"label set {self.name!r}: need one class per phrase, at least one phrase")
         if len(set(self.phrases)) != len(self.phrases):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from openad_gym.affordance.detector import AffordanceDetector
+from openad_gym.affordance.text import check_phrases
 from openad_gym.vocabulary import CATEGORIES, NONE_INDEX, TRAIN_LABELS
 
 
@@ -48,9 +49,10 @@ def _scatter(ax, pts: np.ndarray, colors, title: str, **kw) -> None:
     ax.set_axis_off()
 
 
-def render_heatmaps(det: AffordanceDetector, category: str, labels: list[str], out: str | Path,
+def render_heatmaps(det: AffordanceDetector, category: str, labels: str | list[str], out: str | Path,
                     seed: int = 0, n: int = 2048, partial: bool = False, growing: bool = True) -> Path:
-    """Write the PNG figure; returns its path."""
+    """Write the PNG figure; returns its path. ``labels``: a list, or a comma-separated str."""
+    labels = check_phrases(labels)
     import matplotlib
 
     matplotlib.use("Agg")

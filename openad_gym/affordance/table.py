@@ -16,7 +16,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from openad_gym.affordance.detector import AffordanceDetector
-from openad_gym.affordance.evaluate import EvalConfig, evaluate, write_results, write_text_atomic
+from openad_gym.affordance.evaluate import EvalConfig, evaluate, write_results
+from openad_gym.atomic import write_text
 from openad_gym.affordance.train import TrainConfig, train
 
 VARIANTS: dict[str, dict[str, str]] = {
@@ -93,6 +94,6 @@ def run_table(base: TrainConfig, variants: list[str], split: str = "test", progr
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         *rows,
     ]) + "\n"
-    write_text_atomic(out / "table.md", md)
-    write_text_atomic(out / "table.json", json.dumps(results, indent=2, default=str))
+    write_text(out / "table.md", md)
+    write_text(out / "table.json", json.dumps(results, indent=2, default=str))
     return md

@@ -10,7 +10,12 @@ batches that were left, so an interrupted run loses nothing. Files in ``out``:
 
 - ``last.pt`` full training state (model, Adam, epoch/step, best score);
 - ``best.pt`` the model with the best validation mIoU (closed set), a detector checkpoint;
-- ``log.csv`` one row per epoch; ``tb/`` TensorBoard scalars.
+- ``log.csv`` one row per epoch (``train_loss`` is the mean over the whole epoch, steps before a
+  resume included); ``tb/`` TensorBoard scalars.
+
+Nothing is written to ``out`` until the data, text encoder and device are checked. SIGINT /
+SIGTERM save ``last.pt`` at the current step and return (``openad-gym detector train`` then
+exits 130).
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from tqdm import tqdm
 from openad_gym.affordance.augment import AugmentConfig, augment
 from openad_gym.affordance.checkpoint import read_checkpoint, save_checkpoint
 from openad_gym.affordance.dataset import Split, load_split
-from openad_gym.affordance.detector import AffordanceDetector
+from openad_gym.affordance.detector import MIN_POINTS, AffordanceDetector
 from openad_gym.affordance.evaluate import evaluate_split
 from openad_gym.affordance.labelsets import CLOSED, OPEN
 from openad_gym.affordance.loss import class_weights, embedding_regression, weighted_nll
@@ -83,8 +88,26 @@ class TrainConfig:
         for name in ("epochs", "batch_size", "lr_step_epochs", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.lr <= 0 or self.weight_decay < 0:
-            raise ValueError(f"bad lr {self.lr} or weight_decay {self.weight_decay}")
+        for name in ("max_steps_per_epoch", "threads"):  # None means "no limit" / "torch's default"
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"{name} must be >= 1 (or left unset), got {value}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes must be > 0 (or left unset), got {self.max_minutes}")
+        if self.npoints < MIN_POINTS:
+            raise ValueError(f"npoints must be >= {MIN_POINTS} (the detector's minimum), got {self.npoints}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if not self.lr > 0 or not self.weight_decay >= 0:
+            raise ValueError(f"bad lr {self.lr} or weight_decay {self.weight_decay}: need lr > 0, weight_decay >= 0")
+        if not 0 < self.lr_gamma <= 1 or not self.lr_min >= 0:
+            raise ValueError(f"bad lr_gamma {self.lr_gamma} or lr_min {self.lr_min}: need 0 < lr_gamma <= 1, "
+                             f"lr_min >= 0")
+        if self.device != "auto":
+            try:
+                torch.device(self.device)
+            except (RuntimeError, TypeError):
+                raise ValueError(f"unknown device {self.device!r}; use auto, cpu, cuda or cuda:N") from None
         self.model_config()  # validates backbone / head / encoder names
 
     def model_config(self) -> ModelConfig:
@@ -120,7 +143,10 @@ def _dist_info() -> tuple[int, int, int]:
 
 def _device(cfg: TrainConfig, local_rank: int) -> torch.device:
     if cfg.device != "auto":
-        return torch.device(cfg.device)
+        device = torch.device(cfg.device)
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"device {cfg.device!r}: CUDA is not available here; use --device cpu or auto")
+        return device
     return torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
 
 
@@ -167,17 +193,20 @@ def _slim(model: OpenADModel, cfg: TrainConfig, meta: dict) -> dict:
 
 
 def train(cfg: TrainConfig) -> dict:
-    """Train (or resume, when ``out/last.pt`` exists) and return a summary dict."""
+    """Train (or resume, when ``out/last.pt`` exists) and return a summary dict.
+
+    Everything that can refuse the run (data, text encoder, device, a checkpoint of another run)
+    is checked before ``out`` is touched, so a refused run leaves ``out`` as it found it. On
+    SIGINT / SIGTERM the step's state goes to ``last.pt`` and the summary says ``interrupted``.
+    """
     rank, world, local_rank = _dist_info()
+    device = _device(cfg, local_rank)
     if world > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() and cfg.device != "cpu" else "gloo")
-    if cfg.threads:
+    if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    device = _device(cfg, local_rank)
     out = Path(cfg.out)
     main = rank == 0
-    if main:
-        out.mkdir(parents=True, exist_ok=True)
 
     train_split = load_split(cfg.data, "train", cfg.task, exclude=cfg.exclude_categories, soft=False)
     val_split = load_split(cfg.data, cfg.val_split, cfg.task, exclude=cfg.exclude_categories, soft=False) \
@@ -197,6 +226,7 @@ def train(cfg: TrainConfig) -> dict:
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
 
     start_epoch, start_step, best, best_epoch, elapsed = 0, 0, -1.0, -1, 0.0
+    loss_sum, loss_count = 0.0, 0  # this epoch's loss so far (a resume carries it on)
     last = out / "last.pt"
     if last.is_file():
         state = read_checkpoint(last)
@@ -209,12 +239,15 @@ def train(cfg: TrainConfig) -> dict:
         opt.load_state_dict(state["optimizer"])
         start_epoch, start_step = state["epoch"], state["step"]
         best, best_epoch, elapsed = state["best_mIoU"], state["best_epoch"], state["elapsed_s"]
+        if start_step > 0:
+            loss_sum, loss_count = float(state.get("epoch_loss_sum", 0.0)), int(state.get("epoch_loss_count", 0))
         if main:
             print(f"resuming {last} at epoch {start_epoch} step {start_step}")
 
     ddp = nn.parallel.DistributedDataParallel(objective) if world > 1 else objective
     writer = None
-    if main:
+    if main:  # the run is accepted: only now create anything in out
+        out.mkdir(parents=True, exist_ok=True)
         from torch.utils.tensorboard import SummaryWriter
 
         writer = SummaryWriter(str(out / "tb"))
@@ -227,9 +260,10 @@ def train(cfg: TrainConfig) -> dict:
     t0 = time.time() - elapsed
     deadline = t0 + cfg.max_minutes * 60 if cfg.max_minutes else None
 
-    def full_state(epoch: int, step: int) -> dict:
+    def full_state(epoch: int, step: int, loss_sum: float = 0.0, loss_count: int = 0) -> dict:
         return {**_slim(model, cfg, meta_base), "optimizer": opt.state_dict(), "epoch": epoch, "step": step,
                 "best_mIoU": best, "best_epoch": best_epoch, "elapsed_s": time.time() - t0,
+                "epoch_loss_sum": float(loss_sum), "epoch_loss_count": int(loss_count),
                 "train_config": _jsonable(asdict(cfg))}
 
     stop = False
@@ -240,7 +274,6 @@ def train(cfg: TrainConfig) -> dict:
         for g in opt.param_groups:
             g["lr"] = cfg.lr_at(epoch)
         batches = epoch_batches(len(train_split), cfg, epoch, rank, world)
-        losses = []
         done_steps = start_step
         bar = tqdm(range(start_step, len(batches)), desc=f"epoch {epoch}", disable=not (main and cfg.progress),
                    leave=False)
@@ -252,24 +285,26 @@ def train(cfg: TrainConfig) -> dict:
             loss.backward()
             opt.step()
             done_steps = step + 1
-            losses.append(loss.item())
-            bar.set_postfix(loss=f"{losses[-1]:.3f}")
+            last_loss = loss.item()
+            loss_sum, loss_count = loss_sum + last_loss, loss_count + 1
+            bar.set_postfix(loss=f"{last_loss:.3f}")
             if writer is not None:
-                writer.add_scalar("train/loss", losses[-1], epoch * len(batches) + step)
+                writer.add_scalar("train/loss", last_loss, epoch * len(batches) + step)
             if deadline is not None and _any_rank(time.time() > deadline, world, device):
                 stop = True
             if _any_rank(signals.received, world, device):  # Ctrl-C / SIGTERM: save, skip validation
                 if main:
-                    save_checkpoint(last, full_state(epoch, done_steps))
+                    save_checkpoint(last, full_state(epoch, done_steps, loss_sum, loss_count))
                     print(f"interrupted: {last} holds epoch {epoch} step {done_steps}; rerun with --resume",
                           flush=True)
                 signals.restore()
                 if writer is not None:
                     writer.close()
                 return {"best_mIoU": best, "best_epoch": best_epoch, "epochs_done": epoch,
-                        "wall_s": time.time() - t0, "out": str(out), "stopped_early": True, "interrupted": True}
+                        "wall_s": time.time() - t0, "out": str(out), "stopped_early": True, "interrupted": True,
+                        "signal": signals.signum}
             if main and not stop and done_steps < len(batches) and done_steps % cfg.checkpoint_every == 0:
-                save_checkpoint(last, full_state(epoch, done_steps))
+                save_checkpoint(last, full_state(epoch, done_steps, loss_sum, loss_count))
             if stop:
                 break
         start_step = 0
@@ -282,19 +317,22 @@ def train(cfg: TrainConfig) -> dict:
                 best, best_epoch = scores["closed_mIoU"], epoch
                 save_checkpoint(out / "best.pt", _slim(model, cfg, {**meta_base, "epoch": epoch, "val": scores,
                                                                      "elapsed_s": time.time() - t0}))
-            row = {"epoch": epoch, "lr": cfg.lr_at(epoch), "train_loss": float(np.mean(losses)) if losses else "",
+            # the mean over the whole epoch, steps before a resume included (as an unbroken run logs it)
+            row = {"epoch": epoch, "lr": cfg.lr_at(epoch), "train_loss": loss_sum / loss_count if loss_count else "",
                    **scores, "elapsed_s": round(time.time() - t0, 1)}
             _append_csv(log_path, fields, row)
             for k, v in scores.items():
                 writer.add_scalar(f"val/{k}", v, epoch)
-            save_checkpoint(last, full_state(epoch_done, 0 if finished else done_steps))
-            loss_text = f"{row['train_loss']:.4f}" if losses else "-"
+            save_checkpoint(last, full_state(epoch_done, 0, 0.0, 0) if finished
+                            else full_state(epoch, done_steps, loss_sum, loss_count))
+            loss_text = f"{row['train_loss']:.4f}" if loss_count else "-"
             print(f"epoch {epoch}: loss {loss_text} val closed mIoU {100 * scores['closed_mIoU']:.2f}"
                   + (f" open {100 * scores['open_mIoU']:.2f}" if "open_mIoU" in scores else "")
                   + f" ({row['elapsed_s']:.0f} s)", flush=True)
         if world > 1:
             dist.barrier()
         epoch = epoch_done
+        loss_sum, loss_count = 0.0, 0
         if not finished:
             break
     signals.restore()
@@ -313,6 +351,7 @@ class _StopSignals:
 
     def __init__(self) -> None:
         self.received = False
+        self.signum: int | None = None
         self._saved: dict = {}
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -320,6 +359,7 @@ class _StopSignals:
 
     def _handle(self, signum, frame) -> None:
         self.received = True
+        self.signum = int(signum)
 
     def restore(self) -> None:
         for sig, handler in self._saved.items():

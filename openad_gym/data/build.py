@@ -14,18 +14,16 @@ are streamed to the files in a fixed order, so memory stays flat however large t
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import pickle
-import shutil
-import tempfile
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from openad_gym.atomic import atomic_dir, write_json
 from openad_gym.data.clouds import ViewConfig, full_shape_cloud, partial_view_clouds
 from openad_gym.data.formats import (
     FORMATS,
@@ -40,6 +38,8 @@ from openad_gym.vocabulary import AFFORDANCES, CATEGORIES, NUM_CLASSES, SYNONYM_
 
 GENERATOR_VERSION = "1"
 SPLIT_FRACTIONS = {"train": 0.7, "val": 0.1, "test": 0.2}
+MIN_POINTS = 16
+"""Fewest points per cloud: what :data:`openad_gym.affordance.detector.MIN_POINTS` accepts."""
 DEFAULT_FACTORY = "openad_gym.objects.registry:make_object"
 """``module:function`` called as ``function(category, rng)`` to make each object instance."""
 
@@ -65,8 +65,11 @@ class BuildConfig:
             raise ValueError(f"shapes per category must be > 0, got {self.shapes_per_category}")
         if int(self.views) < 0:
             raise ValueError(f"views must be >= 0, got {self.views}")
-        if int(self.points) <= 0:
-            raise ValueError(f"points must be > 0, got {self.points}")
+        if int(self.points) < MIN_POINTS:
+            raise ValueError(f"points must be >= {MIN_POINTS} (the fewest the detector and trainer take), "
+                             f"got {self.points}")
+        if int(self.seed) < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
         if int(self.workers) <= 0:
             raise ValueError(f"workers must be > 0, got {self.workers}")
         if not self.categories:
@@ -197,29 +200,9 @@ def build_dataset(config: BuildConfig) -> dict:
     if out.exists() and not config.overwrite:
         raise FileExistsError(f"output folder {out} exists; pass --overwrite to replace it")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.build-", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
-    try:
+    with atomic_dir(out, overwrite=config.overwrite) as tmp:
         meta = _build_into(tmp, config, tqdm)
-        _move_into_place(tmp, out, config.overwrite)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return meta
-
-
-def _move_into_place(tmp: Path, out: Path, overwrite: bool) -> None:
-    if out.exists():
-        if not overwrite:
-            raise FileExistsError(f"output folder {out} appeared during the build; pass --overwrite to replace it")
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, old)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
 
 
 def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
@@ -266,12 +249,12 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
                 writer.close()
 
     weights = {kind: class_weights(counts["train"][kind]).round(6).tolist() for kind in ("full_shape", "partial_view")}
-    _write_json(root / "class_weights.json", {
+    write_json(root / "class_weights.json", {
         "formula": "w_j = (max_k c_k / c_j) ** (1/3), c_j = train point count of class j; 0 where c_j = 0",
         "labels": list(TRAIN_LABELS),
         **weights,
         "train_counts": {k: v.tolist() for k, v in counts["train"].items()},
-    })
+    }, sort_keys=True)
     meta = {
         "generator": "openad_gym procedural objects",
         "generator_version": GENERATOR_VERSION,
@@ -298,11 +281,7 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
         },
         "resampled_views": int(resampled),
     }
-    _write_json(root / "meta.json", meta)
+    write_json(root / "meta.json", meta, sort_keys=True)
     return meta
 
 
-def _write_json(path: Path, obj: dict) -> None:
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)

@@ -28,7 +28,7 @@ def add_commands(subparsers) -> None:
     b.add_argument("--views", type=int, default=4, help="partial views per shape (0: full shapes only)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--categories", nargs="+", default=None, metavar="CAT", help=f"default: all {len(CATEGORIES)}")
-    b.add_argument("--points", type=int, default=2048, help="points per cloud")
+    b.add_argument("--points", type=int, default=2048, help="points per cloud (>= 16)")
     b.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     b.add_argument("--workers", type=_positive, default=2, help="worker processes")
     b.add_argument("--no-progress", action="store_true")
@@ -67,6 +67,8 @@ def run_build(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     from openad_gym.data.show import plot_clouds
 
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
     cats = _categories(args.categories)
     samples: list[tuple[str, np.ndarray, np.ndarray]] = []
     if args.data is not None:

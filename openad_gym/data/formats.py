@@ -16,15 +16,14 @@ code when loaded: read only files you trust (as with the original releases).
 
 from __future__ import annotations
 
-import os
 import pickle
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
+from openad_gym.atomic import atomic_path
 from openad_gym.objects.base import hard_from_soft
 from openad_gym.perception.sampling import normalize_cloud
 from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS
@@ -71,15 +70,8 @@ class ShapeClouds:
 def atomic_pickle(obj: Any, path: Path) -> None:
     """Pickle ``obj`` to ``path`` through a temporary file in the same folder (fixed protocol)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            pickle.dump(obj, f, protocol=PICKLE_PROTOCOL)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        pickle.dump(obj, f, protocol=PICKLE_PROTOCOL)
 
 
 def _soft_dict(soft: np.ndarray) -> dict[str, np.ndarray]:
@@ -161,7 +153,12 @@ def _coords(info: dict, path: Path, where: str) -> np.ndarray:
     c = np.asarray(_need(info, "coordinate", path, where), dtype=np.float32)
     if c.ndim != 2 or c.shape[1] < 3 or c.shape[0] == 0:
         raise ValueError(f"{path}: {where}['coordinate'] must be (N, 3), got shape {c.shape}")
-    return np.ascontiguousarray(c[:, :3])
+    c = np.ascontiguousarray(c[:, :3])
+    finite = np.isfinite(c).all(1)
+    if not finite.all():
+        raise ValueError(f"{path}: {where}['coordinate'] has {int((~finite).sum())} points with NaN or "
+                         f"infinite (or beyond float32) coordinates")
+    return c
 
 
 def _clouds_of(rec: dict, partial: bool, path: Path, i: int) -> list[tuple[str | None, dict, str]]:

@@ -77,13 +77,17 @@ def sample_indices(
 
 
 def normalize_cloud(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centre a cloud on its mean and scale it into the unit sphere: ``(points, centre, scale)``,
-    with ``original = points * scale + centre`` (a single point or empty cloud gets scale 1)."""
+    """Centre a cloud on its mean (in float64) and scale it into the unit sphere:
+    ``(points, centre, scale)``, with ``original = points * scale + centre`` (a single point or
+    empty cloud gets scale 1). NaN or infinite coordinates are a ValueError."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"normalize_cloud: points must be (N, 3), got {pts.shape}")
     if pts.shape[0] == 0:
         return pts.copy(), np.zeros(3), 1.0
+    finite = np.isfinite(pts).all(1)
+    if not finite.all():
+        raise ValueError(f"normalize_cloud: {int((~finite).sum())} of {len(pts)} points have NaN or infinite coordinates")
     centre = pts.mean(axis=0)
     shifted = pts - centre
     scale = float(np.sqrt((shifted ** 2).sum(axis=1).max()))
