@@ -87,7 +87,7 @@ def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progr
             if counts["steps"] == warmup:
                 gc.collect()
                 rss_at_warmup = rss_mb()
-            if counts["steps"] % 10_000 == 0:
+            if counts["steps"] % 5_000 == 0:
                 rss_trace.append((counts["steps"], round(rss_mb(), 1)))
     bar.close()
     gc.collect()

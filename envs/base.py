@@ -32,6 +32,7 @@ from openad_gym.envs.observations import ObservationBuilder, ObservationConfig, 
 from openad_gym.envs.scene import Scene, SceneConfig, ik_spec
 from openad_gym.envs.success import ContactReader, Contacts
 from openad_gym.envs.zoom import zoomed_capture
+from openad_gym.memory import trim_heap
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import make_depth_camera
 from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, check_category
@@ -173,6 +174,7 @@ class OpenADBaseEnv(gymnasium.Env):
         obs = self._observation(contacts)
         self._last_obs = obs
         info = self._info(contacts, success=False, failure=None)
+        trim_heap()  # the last episode's model and data are gone: give their memory back (openad_gym/memory.py)
         return obs, info
 
     def _goal_observable(self) -> bool:
