@@ -89,6 +89,16 @@ def test_a_far_away_cloud_is_centred_in_float64(det):
     assert _agreement(batch[1].argmax(1), ref) >= 0.95
 
 
+def test_float32_clouds_are_normalised_bit_for_bit_as_in_training():
+    """The data sets are float32: they are centred in float32 as before, so scores are unchanged."""
+    rng = np.random.default_rng(1)
+    for c in TOY_CATEGORIES:
+        pts = toy_cloud(c, 2048, rng)[0].astype(np.float32)
+        centred = pts - pts.mean(0, keepdims=True)  # the training-time formula
+        old = (centred / float(np.sqrt((centred ** 2).sum(1)).max())).astype(np.float32)
+        np.testing.assert_array_equal(det_mod.normalize_cloud(pts), old)
+
+
 def test_clean_clouds_are_normalised_as_before(det):
     """No outliers in clean clouds: centre = mean, scale = farthest point, as in training."""
     rng = np.random.default_rng(0)

@@ -4,8 +4,8 @@
     probs = det.predict(points, ["grasp", "pour"])    # (N, 2) probabilities, rows sum to 1
 
 Points may be in any frame and at any scale and count: each cloud is centred on its mean and
-scaled into the unit sphere (as OpenAD's loader does; in float64, so a cloud far from the origin
-keeps its detail), reduced to the model's point count by deterministic farthest point sampling
+scaled into the unit sphere (as OpenAD's loader does; before any cast to float32, so a float64
+cloud far from the origin keeps its detail), reduced to the model's point count by deterministic farthest point sampling
 (or tiled up when smaller), scored, and the scores are copied back to every input point from its
 nearest sampled point. Stray points far from the object (:func:`inlier_mask`) are left out of the
 centre, the scale and the network's input, and get the scores of their nearest sampled point;
@@ -78,7 +78,12 @@ def check_batch_size(batch_size: int) -> int:
 
 
 def _checked(points: np.ndarray, name: str) -> np.ndarray:
-    """``points`` as a finite float64 (N, 3) array within the float32 range, N >= 16, or a ValueError."""
+    """``points`` as a finite (N, 3) array within the float32 range, N >= 16, or a ValueError.
+
+    A float32 cloud stays float32 (it is centred in float32, exactly as the training data were:
+    subtracting nearby float32 values is exact, so it loses nothing it had); every other dtype
+    becomes float64, so a float64 cloud far from the origin is centred before any cast.
+    """
     arr = np.asarray(points)
     if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
         raise ValueError(f"{name} must be a numeric (N, 3) array, got dtype {arr.dtype}")
@@ -86,7 +91,7 @@ def _checked(points: np.ndarray, name: str) -> np.ndarray:
         raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
     if arr.shape[0] < MIN_POINTS:
         raise ValueError(f"{name} has {arr.shape[0]} points; the detector needs at least {MIN_POINTS}")
-    arr = arr.astype(np.float64, copy=False)
+    arr = arr.astype(np.float32 if arr.dtype == np.float32 else np.float64, copy=False)
     finite = np.isfinite(arr)
     if not finite.all():
         bad = int((~finite).any(1).sum())
@@ -119,13 +124,16 @@ def inlier_mask(points: np.ndarray) -> np.ndarray:
 
 
 def cloud_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    """``(centre, scale, inliers)`` the detector normalises a cloud with, all in float64.
+    """``(centre, scale, inliers)`` the detector normalises a cloud with, in the cloud's own
+    precision (float32 stays float32, as in training; anything else is float64).
 
     ``centre`` is the mean of the inliers and ``scale`` the largest inlier distance from it;
     for a clean cloud (every point an inlier) that is the mean and the farthest point, as in
     OpenAD's loader and training. Outliers (see :func:`inlier_mask`) do not move either.
     """
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.asarray(points)
+    if pts.dtype != np.float32:
+        pts = pts.astype(np.float64)
     inliers = inlier_mask(pts)
     core = pts[inliers]
     centre = core.mean(0)
@@ -137,9 +145,9 @@ def cloud_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
 
 def normalize_cloud(points: np.ndarray) -> np.ndarray:
     """Float32 ``(points - centre) / scale`` with :func:`cloud_frame`'s centre and scale: the
-    inliers fill the unit sphere (outliers land outside it). Centred in float64."""
+    inliers fill the unit sphere (outliers land outside it). Centred before the cast."""
     centre, scale, _ = cloud_frame(points)
-    return ((np.asarray(points, dtype=np.float64) - centre) / scale).astype(np.float32)
+    return ((np.asarray(points, dtype=centre.dtype) - centre) / scale).astype(np.float32)
 
 
 def resample(points: np.ndarray, n: int) -> np.ndarray:
@@ -243,7 +251,7 @@ class AffordanceDetector:
     def _scores(self, clouds: list[np.ndarray], labels: Sequence[str], batch_size: int) -> list[np.ndarray]:
         n = self.model.cfg.npoints
         prepared, picks = [], []
-        for cloud in clouds:  # float64 in, centred before the cast to float32
+        for cloud in clouds:  # float32 or float64 in, centred before any cast
             centre, scale, inliers = cloud_frame(cloud)
             prepared.append(((cloud - centre) / scale).astype(np.float32))
             core = np.flatnonzero(inliers)
@@ -271,8 +279,8 @@ class AffordanceDetector:
         ``points``: one (N, 3) cloud -> (N, m) array; a (B, N, 3) array -> (B, N, m) array;
         a list of (N_i, 3) clouds -> a list of (N_i, m) arrays. Each cloud needs N >= 16 finite
         points within the float32 range; an empty batch (``[]`` or B = 0) is a ValueError.
-        ``labels``: a list of phrases, or one str read as a comma-separated list (``"grasp"`` is
-        ``["grasp"]``, ``"grasp, pour"`` is ``["grasp", "pour"]``); a list is taken as is.
+        ``labels``: a list of phrases, or one str for one phrase (``"grasp"`` is ``["grasp"]``; a
+        str with a comma is a ValueError); a list is taken as is.
         Outliers (see :func:`inlier_mask`) get the scores of their nearest sampled inlier.
         """
         labels = check_phrases(labels)
