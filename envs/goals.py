@@ -84,10 +84,24 @@ def resolve_goal_set(goal_set: str | list[Goal] | list[tuple[str, str]]) -> list
         if Path(goal_set).suffix in (".json", ".txt", ".yaml"):
             return load_goal_file(goal_set)
         raise ValueError(f"unknown goal_set {goal_set!r}; use one of {GOAL_SETS}, a goal file or a list")
-    goals = [g if isinstance(g, Goal) else Goal(g[0], g[1], g[0] in AFFORDANCES) for g in goal_set]
+    goals = [_as_goal(g) for g in goal_set]
     if not goals:
         raise ValueError("goal_set is an empty list")
     return goals
+
+
+def _as_goal(item: Goal | tuple[str, str] | str) -> Goal:
+    """One entry of a user goal list: a Goal, a (phrase, affordance) pair, or a training word."""
+    if isinstance(item, Goal):
+        return item
+    if isinstance(item, str):  # one phrase, never its characters
+        if item in AFFORDANCES:
+            return Goal(item, item, True)
+        raise ValueError(f"goal {item!r} is not a training word: give it with its affordance, "
+                         f"e.g. ({item!r}, 'grasp')")
+    if not isinstance(item, (tuple, list)) or len(item) != 2 or not all(isinstance(v, str) for v in item):
+        raise ValueError(f"a goal must be a training word or a (phrase, affordance) pair of strings, got {item!r}")
+    return Goal(item[0], item[1], item[0] in AFFORDANCES)
 
 
 UNREACHABLE: frozenset[tuple[str, str]] = frozenset({("Hat", "wear"), ("Microwave", "contain")})

@@ -156,3 +156,19 @@ def test_fixed_episode_whose_goal_is_not_observable_warns():
         _, info = env.reset(seed=0, options={**fixed, "object_pose": [0.6, 0.0, math.pi / 2]})
     assert info["goal_observable"] is True
     env.close()
+
+
+# 1. goal lists take phrases, never their characters -------------------------------------------
+def test_goal_list_entries_are_phrases_not_characters():
+    from openad_gym.envs.goals import resolve_goal_set
+
+    assert [(g.phrase, g.affordance) for g in resolve_goal_set(["grasp", ("hold it", "grasp")])] == [
+        ("grasp", "grasp"), ("hold it", "grasp")]
+    with pytest.raises(ValueError, match=r"goal 'hold it' is not a training word: give it with its affordance"):
+        resolve_goal_set(["hold it"])
+    with pytest.raises(ValueError, match=r"a goal must be a training word or a \(phrase, affordance\) pair"):
+        resolve_goal_set([("grasp",)])
+    env = make(goal_set=["grasp"])
+    _, info = env.reset(seed=0)
+    assert info["goal"] == "grasp"
+    env.close()
