@@ -4,9 +4,9 @@
     env = gym.make("OpenADTouch-v0", obs_mode="state", perception="detector", goal_set="train")
     obs, info = env.reset(seed=0, options={"category": "Mug", "goal": "grab"})
 
-Modules: ``base`` (the shared env and its :class:`~openad_gym.envs.base.EnvConfig`, i.e. every
-make() keyword), ``touch`` / ``grasp`` (the tasks), ``observations`` (spaces per ``obs_mode``),
-``affordance_view`` (perception at reset, label sets), ``zoom`` (the zoomed depth view),
+Modules: ``config`` (:class:`~openad_gym.envs.config.EnvConfig`, every make() keyword, validated
+by name, and the placement check), ``base`` (the shared env), ``touch`` / ``grasp`` (the tasks),
+``observations`` (spaces per ``obs_mode``), ``affordance_view`` (perception at reset, label sets), ``zoom`` (the zoomed depth view),
 ``rewards``, ``success``, ``ground_truth`` (the goal region from the labelling function),
 ``goals`` (goal sets), ``scripted`` (ground-truth scripted toucher), ``registration``, ``scene``.
 """

@@ -7,7 +7,7 @@ depth camera and score its surface for the goal (the detector, or the ground tru
 controller at 20 Hz, read the contacts and score them with the object library's labelling
 function. Subclasses (the tasks) say what success and reward are.
 
-Keywords (all ``gymnasium.make`` keywords go to :class:`EnvConfig`): see its fields.
+Keywords (all ``gymnasium.make`` keywords go to :class:`~openad_gym.envs.config.EnvConfig`): see its fields.
 """
 
 from __future__ import annotations

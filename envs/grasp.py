@@ -45,7 +45,7 @@ GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "lift", "openable", "pourable")
 
 
 class OpenADGraspEnv(OpenADBaseEnv):
-    """Grasp and lift at the goal region (keywords: :class:`~openad_gym.envs.base.EnvConfig`)."""
+    """Grasp and lift at the goal region (keywords: :class:`~openad_gym.envs.config.EnvConfig`)."""
 
     task_affordances = GRASP_AFFORDANCES
     has_grasp_primitive = True

@@ -15,7 +15,7 @@ from openad_gym.envs.success import Contacts, touch_success, world_to_object
 
 
 class OpenADTouchEnv(OpenADBaseEnv):
-    """Touch the goal region (see the module doc; keywords: :class:`~openad_gym.envs.base.EnvConfig`)."""
+    """Touch the goal region (see the module doc; keywords: :class:`~openad_gym.envs.config.EnvConfig`)."""
 
     def _reset_task(self) -> None:
         self._terms: TouchTerms | None = None
