@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv
 
 from openad_gym.agents.policy_io import read_meta, save_policy
 
@@ -120,6 +120,8 @@ class SuccessEvalCallback(EvalCallback):
     The best model is the one with the highest success rate (ties broken by mean reward); it is
     saved through ``SaveBestCallback`` with its normalisation statistics. On resume, the best
     score so far is read back from ``best/policy.json`` so a worse model never replaces it.
+    Before each evaluation SB3's ``EvalCallback`` copies the training env's ``VecNormalize``
+    statistics into the eval env (``sync_envs_normalization``), so no extra syncing is needed.
     """
 
     def __init__(self, eval_env: VecEnv, best_dir: Path | str, meta: dict[str, Any],
@@ -152,9 +154,3 @@ class SuccessEvalCallback(EvalCallback):
             if self.callback_on_new_best is not None:
                 cont = self.callback_on_new_best.on_step() and cont
         return cont
-
-
-def sync_eval_normalization(train_env: VecEnv, eval_env: VecEnv) -> None:
-    """Copy the training env's observation statistics into the eval env (both VecNormalize)."""
-    if isinstance(train_env, VecNormalize) and isinstance(eval_env, VecNormalize):
-        eval_env.obs_rms = train_env.obs_rms

@@ -19,6 +19,20 @@ HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ALGOS: tuple[str, ...] = ("ppo", "sac")
 """Algorithms the trainer knows (PPO is the one tuned and shipped; SAC is SB3's own)."""
 
+
+def algo_class(algo: str) -> type:
+    """The SB3 algorithm class of ``algo`` (one of :data:`ALGOS`, any case), or a ValueError.
+
+    The one name-to-class map of the package; Stable-Baselines3 is imported only when called.
+    """
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    name = str(algo).lower()
+    if name not in classes:
+        raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
+    return classes[name]
+
 _RUN_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "eval_freq",
              "eval_episodes", "checkpoint_freq", "vec_env")
 

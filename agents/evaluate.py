@@ -28,7 +28,8 @@ from openad_gym.agents.policies import make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
-from openad_gym.envs.goals import Goal, can_draw, resolve_goal_set, restrict_goals
+from openad_gym.envs.goals import Goal, resolve_goal_set
+from openad_gym.envs.sampler import EpisodePlan, EpisodeSampler, plan_options
 from openad_gym.vocabulary import CATEGORIES
 
 PERCEPTIONS = ("detector", "oracle")
@@ -82,16 +83,6 @@ class EvalSettings:
                              f"choose the perception with --perception instead")
 
 
-@dataclass
-class EpisodePlan:
-    """Which goal and category episode ``index`` uses, and its reset seed."""
-
-    index: int
-    seed: int
-    goal: Goal
-    category: str
-
-
 def load_goals(goals: str | list[Goal]) -> list[Goal]:
     """The goal list of ``--goals``: ``train``, ``synonyms``, ``all``, a goal file, or a list."""
     if isinstance(goals, str) and goals not in ("train", "synonyms", "all"):
@@ -121,32 +112,19 @@ def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int,
     """Cycle through the goals the task can draw; a random category that carries each reachably.
 
     Goals of affordances outside ``task_affordances``, or carried by no category where a gripper
-    can reach them (envs/goals.py ``UNREACHABLE``), are left out of the plan.
+    can reach them (envs/goals.py ``UNREACHABLE``), are left out of the plan. The draw rules are
+    the env's own (:class:`~openad_gym.envs.sampler.EpisodeSampler`).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    goals = restrict_goals(goals, task_affordances, "this env")
-    usable = [g for g in goals if any(can_draw(c, g.affordance) for c in categories)]
-    if not usable:
-        raise ValueError(
-            f"no goal's affordance is carried by the env's categories {list(categories)}: "
-            f"{[g.phrase for g in goals]}"
-        )
-    rng = np.random.default_rng(seed)
-    order = list(rng.permutation(len(usable)))
-    plans = []
-    for i in range(episodes):
-        goal = usable[order[i % len(usable)]]
-        cats = [c for c in categories if can_draw(c, goal.affordance)]
-        plans.append(EpisodePlan(i, seed + i, goal, cats[int(rng.integers(len(cats)))]))
-    return plans
+    sampler = EpisodeSampler(goals, tuple(categories), task_affordances, "this env", require_drawable=False)
+    return sampler.plan(episodes, seed)
 
 
 def run_episode(env: gym.Env, policy: Any, plan: EpisodePlan, perception: str,
                 on_frame: Callable[[np.ndarray, dict[str, Any]], None] | None = None) -> EpisodeRecord:
     """Run one planned episode to termination or truncation; ``on_frame`` gets rendered frames."""
-    options = {"goal": plan.goal.phrase, "affordance": plan.goal.affordance, "category": plan.category}
-    obs, info = env.reset(seed=plan.seed, options=options)
+    obs, info = env.reset(seed=plan.seed, options=plan_options(plan))
     policy.reset(env, obs, info)
     if on_frame is not None:
         on_frame(env.render(), info)

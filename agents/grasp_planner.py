@@ -7,10 +7,12 @@ straight down should go:
 - :func:`plan_grasp`: a centre, a yaw and a height such that the part between the pads fits the
   stroke, nothing blocks the fingers on the way down, and the points each pad will meet are in
   the predicted region. Candidates are region points x yaws x heights; the best feasible one wins.
-- :func:`plan_touch`: a region point with nothing above it, to be touched from above.
+- :func:`plan_touch`: a region point with a clear way in along its normal (the one touch planner
+  on a perceived cloud; ``envs/scripted.py: plan_ground_truth_touch`` is the ground-truth
+  solvability check's, which also plans the gripper's collision-free path).
 
 Gripper geometry (``assets/gripper.xml``): the fingers close along the tool y axis, which at yaw
-``t`` is world ``(-sin t, cos t, 0)``; the pads are 2.2 cm wide (tool x), 3.5 cm tall, centred
+``t`` is world ``(-sin t, cos t, 0)`` (:func:`openad_gym.transforms.closing_axis`); the pads are 2.2 cm wide (tool x), 3.5 cm tall, centred
 on the tool centre; fully open they stand 8.5 cm apart.
 """
 
@@ -19,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from openad_gym.transforms import closing_axis  # noqa: F401  (the yaw convention's one home; re-exported)
 
 
 @dataclass(frozen=True)
@@ -43,9 +47,6 @@ class GraspPlan:
     feasible: bool
 
 
-def closing_axis(yaw: float) -> np.ndarray:
-    """World direction the fingers close along at ``yaw``."""
-    return np.array([-np.sin(yaw), np.cos(yaw), 0.0])
 
 
 def _candidates(points: np.ndarray, scores: np.ndarray, limit: int, rng: np.random.Generator) -> np.ndarray:

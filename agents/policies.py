@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from openad_gym.agents.config import algo_class
 from openad_gym.agents.policy_io import MODEL_FILE, load_vecnormalize, read_meta, resolve_policy_dir
 
 POLICY_SPECS = ("default", "scripted", "random")
@@ -48,15 +49,14 @@ class SB3Policy:
 
     def __init__(self, path: Path | str, observation_space: spaces.Space | None = None,
                  label: str | None = None):
-        from stable_baselines3 import PPO, SAC
-
         self.path = resolve_policy_dir(path)
         self.meta = read_meta(self.path)
         algo = str(self.meta.get("algo", "ppo")).lower()
-        classes = {"ppo": PPO, "sac": SAC}
-        if algo not in classes:
-            raise ValueError(f"policy {self.path}: unknown algo {algo!r} in policy.json")
-        self.model = classes[algo].load(str(self.path / MODEL_FILE), device="cpu")
+        try:
+            cls = algo_class(algo)
+        except ValueError as err:
+            raise ValueError(f"policy {self.path}: {err} (in policy.json)") from None
+        self.model = cls.load(str(self.path / MODEL_FILE), device="cpu")
         self.vecnorm = load_vecnormalize(self.path)
         self.name = label or f"{algo}:{self.path}"
         if observation_space is not None:

@@ -21,7 +21,6 @@ controller does the rest), then the yaw rate if any, the gripper last (-1 open, 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from openad_gym.agents.grasp_planner import complete_by_symmetry, plan_grasp, plan_touch
+from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
 
 
 @dataclass
@@ -62,13 +62,9 @@ def scripted_env_kwargs(env_id: str) -> dict[str, Any]:
 def gripper_to_world(tcp_yaw: np.ndarray) -> np.ndarray:
     """Rotation (3, 3) from the top-down tool frame at yaw ``atan2(sin, cos)`` to the world.
 
-    At yaw 0 the tool z axis is world -z and the tool x axis world -x (``openad_gym.control.ik``).
+    At yaw 0 the tool z axis is world -z and the tool x axis world -x (:mod:`openad_gym.transforms`).
     """
-    c, s = float(tcp_yaw[0]), float(tcp_yaw[1])
-    n = math.hypot(c, s) or 1.0
-    c, s = c / n, s / n
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return rz @ np.diag([-1.0, 1.0, -1.0])
+    return tool_rotation_cs(tcp_yaw)
 
 
 def _tool_rotation(obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -78,8 +74,7 @@ def _tool_rotation(obs: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def _yaw(obs: dict[str, np.ndarray]) -> float:
-    y = obs.get("tcp_yaw")
-    return float(math.atan2(y[1], y[0])) if y is not None else 0.0
+    return yaw_of_cs(obs.get("tcp_yaw"))
 
 
 def pick_target(obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -107,7 +102,7 @@ def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, f
     origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
     if len(np.unique(np.asarray(view.points).round(3), axis=0)) < 12:
         return None
-    world = np.asarray(view.points) @ np.asarray(mat).T + pos - origin
+    world = object_to_world(np.asarray(view.points), pos, mat) - origin
     normals = np.asarray(view.normals) @ np.asarray(mat).T
     table_z = float(getattr(getattr(u, "scene_cfg", None), "table_top_z", 0.0)) - origin[2]
     return world, np.asarray(view.scores, dtype=float), normals, table_z
@@ -205,7 +200,7 @@ class ScriptedPolicy:
     def _reached(self, tcp: np.ndarray, goal: np.ndarray, obs: dict[str, np.ndarray] | None = None) -> bool:
         close = np.linalg.norm(goal - tcp) < self.cfg.reach_tol
         if close and obs is not None and self.target_yaw is not None:
-            close = abs(_wrap(self.target_yaw - _yaw(obs))) < self.cfg.yaw_tol
+            close = abs(wrap_angle(self.target_yaw - _yaw(obs))) < self.cfg.yaw_tol
         return bool(close or self.steps_in_phase > self.cfg.phase_timeout)
 
     def _stalled(self) -> bool:
@@ -271,10 +266,6 @@ class ScriptedPolicy:
         if self.yaw_dims:
             rate = 0.0
             if self.target_yaw is not None and self.phase in ("approach", "descend"):
-                rate = float(np.clip(_wrap(self.target_yaw - _yaw(obs)) / self.cfg.max_yaw_step, -1.0, 1.0))
+                rate = float(np.clip(wrap_angle(self.target_yaw - _yaw(obs)) / self.cfg.max_yaw_step, -1.0, 1.0))
             yaw = [rate] + [0.0] * (self.yaw_dims - 1)
         return np.asarray([*move, *yaw, grip], dtype=np.float32)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -32,20 +32,18 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
-from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, load_algo_config
+from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
 from openad_gym.atomic import write_json
 
-ALGO_CLASSES = {"ppo": PPO, "sac": SAC}
 MAX_SEED = 2**31 - 1
 
 
@@ -203,7 +201,7 @@ def train(s: TrainSettings) -> TrainResult:
         raise FileExistsError(f"--out {out} is a file, not a run folder")
     check_env_kwargs(s.env_id, cfg.env_kwargs)
 
-    algo_cls = ALGO_CLASSES[s.algo]
+    algo_cls = algo_class(s.algo)
     meta = {"env_id": s.env_id, "algo": s.algo, "env_kwargs": cfg.env_kwargs, "seed": s.seed,
             "normalize": cfg.normalize, "budget_timesteps": cfg.n_timesteps}
     threads_before = torch.get_num_threads()

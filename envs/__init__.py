@@ -4,9 +4,11 @@
     env = gym.make("OpenADTouch-v0", obs_mode="state", perception="detector", goal_set="train")
     obs, info = env.reset(seed=0, options={"category": "Mug", "goal": "grab"})
 
-Modules: ``config`` (:class:`~openad_gym.envs.config.EnvConfig`, every make() keyword, validated
-by name, and the placement check), ``base`` (the shared env), ``touch`` / ``grasp`` (the tasks),
-``observations`` (spaces per ``obs_mode``), ``affordance_view`` (perception at reset, label sets), ``zoom`` (the zoomed depth view),
-``rewards``, ``success``, ``ground_truth`` (the goal region from the labelling function),
-``goals`` (goal sets), ``scripted`` (ground-truth scripted toucher), ``registration``, ``scene``.
+Modules (docs/architecture.md): ``config`` (:class:`~openad_gym.envs.config.EnvConfig`, every make()
+keyword, validated by name, and the placement check), ``base`` (composes the parts), ``touch`` /
+``grasp`` (the tasks), ``sampler`` (the episode draw, shared with the evaluation), ``scene``,
+``zoom`` + ``affordance_view`` (the perception step, label sets), ``control`` (action mapping,
+failure checks), ``observations`` (spaces and the observation step), ``rendering``, ``rewards``,
+``success``, ``ground_truth`` (the goal region from the labelling function), ``goals`` (goal
+sets), ``scripted`` (ground-truth scripted toucher), ``registration``.
 """

@@ -1,12 +1,26 @@
-"""What the robot perceives of the goal at reset: depth -> object cloud -> goal scores -> mask.
+"""The perception step: a depth frame of the object and a goal in, an :class:`AffordanceView` out.
 
-Pipeline (design.md section 2): capture a depth frame with the per-pixel geom ids, back-project
-the object's pixels to world points (the crop by segmentation), score every object pixel for
-the goal (the detector on the camera's cloud, or the ground-truth labelling function for the
-``oracle`` ablation), pick ``num_points`` of them by deterministic farthest point sampling for the
-observation, and estimate per-pixel surface normals from the depth image (oriented toward the
-camera). Points and normals are kept in the **object frame**, so the env can track them while the
-object moves and re-perceive only after it moved more than a threshold.
+Pipeline (docs/architecture.md): the zoomed depth frame comes with the per-pixel geom ids; the
+object's pixels are back-projected to points (the crop by segmentation). Then, cheapest first:
+
+1. **Reject early.** A goal no finger can reach, or one whose ground-truth region the camera
+   sees fewer than ``MIN_VISIBLE_GOAL_PIXELS`` pixels of, makes the drawn episode unobservable.
+   The ground truth is labelled once per pixel for that check (the object library's labelling
+   function); the detector is not run for a draw that is rejected.
+2. **Sample once.** Farthest point sampling picks the points to score: ``num_points`` for the
+   oracle, and for the detector as many as its network takes (``model.cfg.npoints``, or
+   ``num_points`` if more), whose first ``num_points`` (FPS order: a ``num_points`` FPS sample
+   themselves) are the observation's cloud.
+3. **Score exactly those points**: the detector on their world coordinates (when the cloud is
+   larger than the network's input, the network takes its first ``npoints``, an FPS sample
+   themselves, and the rest take their nearest scored point's probabilities), or, for the
+   ``oracle`` ablation, the ground-truth labels of step 1 (no second labelling).
+4. Normals from the depth image at the kept points only (oriented toward the camera).
+
+Points and normals are kept in the **object frame**, so the env can track them while the object
+moves and re-perceive only after it moved more than a threshold. Per-pixel scores
+(:attr:`AffordanceView.pixel_scores`, for mask-quality benches) are filled in on demand, from
+the nearest scored point, never on the reset path.
 
 Label set (``label_set``): the detector is a softmax over a label set, so the goal's score
 depends on what it competes with.
@@ -29,19 +43,22 @@ its own training word. Hence the default ``goal+none`` (rerun the bench on the s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from openad_gym.envs.success import REGION_THRESHOLD, world_to_object
+from openad_gym.envs.success import REGION_THRESHOLD
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import DepthFrame
 from openad_gym.perception.pointcloud import depth_to_points
-from openad_gym.perception.sampling import sample_indices
+from openad_gym.perception.sampling import farthest_point_sample, sample_indices
+from openad_gym.transforms import camera_to_world, world_to_object
 from openad_gym.vocabulary import AFFORDANCES, NONE_LABEL, TRAIN_LABELS
 
 PERCEPTION_MODES = ("detector", "oracle")
 MIN_VIEW_PIXELS = 16  # fewer object pixels than this is no view (the detector needs >= 16 points)
+MIN_VISIBLE_GOAL_PIXELS = 8  # ground-truth goal pixels the reset view must hold (zoomed 96 x 96 view)
 LABEL_SETS = ("goal+none", "goal+train+none")
 
 
@@ -54,6 +71,27 @@ def goal_label_set(goal: str, label_set: str) -> list[str]:
     raise ValueError(f"unknown label_set {label_set!r}; use one of {LABEL_SETS}")
 
 
+@dataclass(frozen=True)
+class PerceptionFrame:
+    """What the camera gave: a depth frame with geom ids, and which geoms and pose are the object's."""
+
+    depth: DepthFrame
+    object_geoms: np.ndarray  # geom ids of the object
+    obj_pos: np.ndarray  # object pose at the capture
+    obj_mat: np.ndarray
+
+
+@dataclass(frozen=True)
+class PerceptionGoal:
+    """What to look for: the goal phrase (all the detector gets), and for the ground truth the
+    affordance and the object instance; ``reachable``: some finger can reach the region."""
+
+    phrase: str
+    affordance: str
+    obj: ObjectInstance
+    reachable: bool = True
+
+
 @dataclass
 class AffordanceView:
     """One perception result, in the object frame of the pose it was taken at."""
@@ -63,17 +101,61 @@ class AffordanceView:
     in_region: np.ndarray  # (N,) bool, the predicted goal region
     normals: np.ndarray  # (N, 3) estimated normals, object frame
     pixel_index: np.ndarray  # (P,) flat indices of every object pixel of the frame
-    pixel_scores: np.ndarray  # (P,) goal score per object pixel
-    pixel_in_region: np.ndarray  # (P,) bool
     pixel_points: np.ndarray  # (P, 3) object frame
     obj_pos: np.ndarray  # object pose when perceived
     obj_mat: np.ndarray
     resampled: bool  # fewer object pixels than num_points (some repeated)
     visible: bool  # the camera saw the object at all
+    affordance: str = ""  # the affordance of the ground truth below
+    truth_scores: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P,) ground-truth score per pixel
+    observable: bool = False  # reachable, and the camera sees >= MIN_VISIBLE_GOAL_PIXELS of the true region
+    scored: bool = True  # False: rejected before scoring (points/scores hold nothing)
+    oracle: bool = False  # scores are the ground truth
+    scored_points: np.ndarray | None = None  # (M, 3) every scored point (M >= N, the first N are ``points``)
+    scored_scores: np.ndarray | None = None
+    scored_in_region: np.ndarray | None = None
 
     @property
     def num_pixels(self) -> int:
         return int(len(self.pixel_index))
+
+    @property
+    def truth_in_region(self) -> np.ndarray:
+        """(P,) bool: the object pixels in the ground-truth goal region."""
+        return self.truth_scores >= REGION_THRESHOLD
+
+    @property
+    def visible_goal_pixels(self) -> int:
+        return int(np.count_nonzero(self.truth_in_region))
+
+    @cached_property
+    def _pixel_pick(self) -> np.ndarray:
+        """For each object pixel, the scored point nearest to it (on demand, never at reset)."""
+        from scipy.spatial import cKDTree
+
+        pts = self.points if self.scored_points is None else self.scored_points
+        return cKDTree(pts).query(self.pixel_points, k=1)[1]
+
+    @property
+    def pixel_scores(self) -> np.ndarray:
+        """(P,) goal score per object pixel: the ground truth's for the oracle, else the nearest
+        scored point's (for mask-quality benches and tests)."""
+        if self.oracle:
+            return self.truth_scores
+        if self.num_pixels == 0:
+            return np.zeros(0)
+        s = self.scores if self.scored_scores is None else self.scored_scores
+        return s[self._pixel_pick]
+
+    @property
+    def pixel_in_region(self) -> np.ndarray:
+        """(P,) bool, the predicted region per object pixel (see :attr:`pixel_scores`)."""
+        if self.oracle:
+            return self.truth_in_region
+        if self.num_pixels == 0:
+            return np.zeros(0, dtype=bool)
+        r = self.in_region if self.scored_in_region is None else self.scored_in_region
+        return r[self._pixel_pick]
 
 
 def estimate_normals(frame: DepthFrame, pixel_index: np.ndarray, on_object: np.ndarray) -> np.ndarray:
@@ -112,7 +194,7 @@ def estimate_normals(frame: DepthFrame, pixel_index: np.ndarray, on_object: np.n
 
 
 class AffordancePerceiver:
-    """Runs the perception pipeline for one goal on one depth frame."""
+    """The perception step for one goal on one depth frame (see the module doc)."""
 
     def __init__(self, mode: str = "detector", detector=None, label_set: str = "goal+none",
                  num_points: int = 2048) -> None:
@@ -126,44 +208,78 @@ class AffordancePerceiver:
         self.detector = detector
         self.label_set = label_set
         self.num_points = int(num_points)
+        net = getattr(getattr(getattr(detector, "model", None), "cfg", None), "npoints", None)
+        self.net_points = int(net) if mode == "detector" and isinstance(net, int) else None
+        self.score_points = max(self.num_points, self.net_points) if self.net_points else self.num_points
 
-    def perceive(self, frame: DepthFrame, object_geoms: list[int], obj: ObjectInstance, obj_pos: np.ndarray,
-                 obj_mat: np.ndarray, goal: str, affordance: str) -> AffordanceView:
-        """Score the object's pixels of ``frame`` for ``goal`` (``affordance`` only for the oracle)."""
-        on_object = frame.mask_of(np.asarray(object_geoms)).reshape(-1)
+    def perceive(self, frame: PerceptionFrame, goal: PerceptionGoal, must_score: bool = True) -> AffordanceView:
+        """The view of ``goal`` in ``frame``. Without ``must_score`` an unobservable goal is
+        rejected before the detector runs (``view.scored`` is False, ``view.observable`` False)."""
+        pos, mat = frame.obj_pos, frame.obj_mat
+        if not goal.reachable and not must_score:
+            return self._empty(pos, mat, goal.affordance, scored=False)
+        depth = frame.depth
+        on_object = depth.mask_of(frame.object_geoms).reshape(-1)
         pix = np.flatnonzero(on_object)
         if len(pix) < MIN_VIEW_PIXELS:  # object (nearly) out of view: an empty view; the env reports it
-            return self._empty(obj_pos, obj_mat)
-        flat = frame.depth.reshape(-1).astype(np.float64)
-        cam_pts = frame.intrinsics.pixel_rays()[pix] * flat[pix, None]
-        world = cam_pts @ frame.cam_mat.T + frame.cam_pos
-        local = world_to_object(world, obj_pos, obj_mat)
-        normals = estimate_normals(frame, pix, on_object) @ obj_mat  # world -> object frame
-        scores, in_region = self._score(world, local, obj, goal, affordance)
-        idx, resampled = sample_indices(world, self.num_points, rng=np.random.default_rng(0))
-        return AffordanceView(
-            points=local[idx], scores=scores[idx], in_region=in_region[idx], normals=normals[idx],
-            pixel_index=pix, pixel_scores=scores, pixel_in_region=in_region, pixel_points=local,
-            obj_pos=np.array(obj_pos), obj_mat=np.array(obj_mat), resampled=resampled, visible=True,
-        )
-
-    def _score(self, world: np.ndarray, local: np.ndarray, obj: ObjectInstance, goal: str,
-               affordance: str) -> tuple[np.ndarray, np.ndarray]:
+            return self._empty(pos, mat, goal.affordance, scored=True)
+        flat = depth.depth.reshape(-1).astype(np.float64)
+        world = camera_to_world(depth.intrinsics.pixel_rays()[pix] * flat[pix, None], depth.cam_pos, depth.cam_mat)
+        local = world_to_object(world, pos, mat)
+        obj = goal.obj
+        truth = obj.soft_labels(local, obj.normals_at(local))[:, AFFORDANCES.index(goal.affordance)]
+        observable = goal.reachable and int(np.count_nonzero(truth >= REGION_THRESHOLD)) >= MIN_VISIBLE_GOAL_PIXELS
+        common = dict(pixel_index=pix, pixel_points=local, obj_pos=np.array(pos), obj_mat=np.array(mat),
+                      visible=True, affordance=goal.affordance, truth_scores=truth, observable=observable,
+                      oracle=self.mode == "oracle")
+        if not observable and not must_score:
+            n = self.num_points
+            return AffordanceView(points=np.zeros((n, 3)), scores=np.zeros(n), in_region=np.zeros(n, bool),
+                                  normals=np.zeros((n, 3)), resampled=False, scored=False, **common)
+        idx, resampled = self._sample(world)
+        keep = idx[: self.num_points]
+        extra = {}
         if self.mode == "oracle":
-            s = obj.soft_labels(local, obj.normals_at(local))[:, AFFORDANCES.index(affordance)]
-            return s, s >= REGION_THRESHOLD
-        labels = goal_label_set(goal, self.label_set)
-        probs = np.asarray(self.detector.predict(world.astype(np.float32), labels), dtype=np.float64)
-        return probs[:, 0], probs.argmax(axis=1) == 0
+            scores = truth[keep]
+            in_region = scores >= REGION_THRESHOLD
+        else:
+            labels = goal_label_set(goal.phrase, self.label_set)
+            probs = self._predict(world[idx], labels)
+            all_scores, all_in = probs[:, 0], probs.argmax(axis=1) == 0
+            scores, in_region = all_scores[: self.num_points], all_in[: self.num_points]
+            if len(idx) > self.num_points:
+                extra = dict(scored_points=local[idx], scored_scores=all_scores, scored_in_region=all_in)
+        normals = estimate_normals(depth, pix[keep], on_object) @ mat  # world -> object frame
+        return AffordanceView(points=local[keep], scores=scores, in_region=in_region, normals=normals,
+                              resampled=resampled, scored=True, **common, **extra)
 
-    def _empty(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> AffordanceView:
+    def _predict(self, points: np.ndarray, labels: list[str]) -> np.ndarray:
+        """Detector probabilities of ``points`` (FPS order). The network takes the first
+        ``net_points`` as they are; points past those (a cloud larger than the network's input)
+        take the probabilities of their nearest scored point, so nothing is sampled twice."""
+        n = self.net_points
+        if not n or len(points) <= n:
+            return np.asarray(self.detector.predict(points.astype(np.float32), labels), dtype=np.float64)
+        from scipy.spatial import cKDTree
+
+        head = np.asarray(self.detector.predict(points[:n].astype(np.float32), labels), dtype=np.float64)
+        nearest = cKDTree(points[:n]).query(points[n:], k=1)[1]
+        return np.concatenate([head, head[nearest]])
+
+    def _sample(self, world: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Indices of the points to score, in FPS order (the first ``num_points`` are the cloud)."""
+        total = len(world)
+        if total < self.num_points or self.score_points == self.num_points:
+            return sample_indices(world, self.num_points, rng=np.random.default_rng(0))
+        return farthest_point_sample(world, min(self.score_points, total)), False
+
+    def _empty(self, obj_pos: np.ndarray, obj_mat: np.ndarray, affordance: str, scored: bool) -> AffordanceView:
         n = self.num_points
-        z = np.zeros((n, 3))
         return AffordanceView(
-            points=z, scores=np.zeros(n), in_region=np.zeros(n, bool), normals=np.tile([0.0, 0.0, 1.0], (n, 1)),
-            pixel_index=np.zeros(0, np.int64), pixel_scores=np.zeros(0), pixel_in_region=np.zeros(0, bool),
+            points=np.zeros((n, 3)), scores=np.zeros(n), in_region=np.zeros(n, bool),
+            normals=np.tile([0.0, 0.0, 1.0], (n, 1)), pixel_index=np.zeros(0, np.int64),
             pixel_points=np.zeros((0, 3)), obj_pos=np.array(obj_pos), obj_mat=np.array(obj_mat),
-            resampled=True, visible=False,
+            resampled=True, visible=False, affordance=affordance, scored=scored, oracle=self.mode == "oracle",
         )
 
 
@@ -178,10 +294,11 @@ def moved_since(view: AffordanceView, obj_pos: np.ndarray, obj_mat: np.ndarray, 
 
 
 def ground_truth_in_region(view: AffordanceView, obj: ObjectInstance, affordance: str) -> np.ndarray:
-    """Ground-truth region membership of the view's object pixels (for mask-quality IoU)."""
+    """Ground-truth region membership of the view's object pixels (for mask-quality IoU); the
+    view's own labels when it was labelled for ``affordance`` (no second labelling)."""
     if view.num_pixels == 0:
         return np.zeros(0, dtype=bool)
+    if view.affordance == affordance and len(view.truth_scores) == view.num_pixels:
+        return view.truth_in_region
     pts = view.pixel_points
     return obj.soft_labels(pts, obj.normals_at(pts))[:, AFFORDANCES.index(affordance)] >= REGION_THRESHOLD
-
-

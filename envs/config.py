@@ -72,6 +72,7 @@ class EnvConfig:
     image_size: tuple[int, int] = (64, 48)  # (width, height) of the depth observation
     zoom_resolution: int = 96  # square ray-cast view of the object used for perception at reset
     depth_backend: str = "raycast"  # depth observation back-end: "raycast" | "gl" | "auto"
+    depth_noise: bool = False  # D435-like noise on the depth observation (perception/noise.py), from np_random
     terminate_on_success: bool = True
     max_delta: float = 0.02  # m of tool-centre motion per step at |action| = 1
     max_yaw_delta: float = 0.15  # rad per step at |action| = 1 (pd_ee_delta_pos_yaw)
@@ -97,7 +98,7 @@ class EnvConfig:
         _check_choice("depth_backend", self.depth_backend, DEPTH_BACKENDS)
         if not isinstance(self.checkpoint, (str, os.PathLike)):
             raise ValueError(f"checkpoint must be a path or 'default', got {self.checkpoint!r}")
-        for name in ("goal_embedding", "terminate_on_success", "render_mask", "reachable_goals"):
+        for name in ("goal_embedding", "terminate_on_success", "render_mask", "reachable_goals", "depth_noise"):
             if not isinstance(getattr(self, name), (bool, numbers.Integral)) or getattr(self, name) not in (0, 1):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             setattr(self, name, bool(getattr(self, name)))

@@ -11,7 +11,7 @@ Success: both pads touch the object with pad contacts in the goal region (ground
 least 0.5), the object is at least 5 cm above where it rested, and that has lasted 0.5 s.
 Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
 
-``control_mode="pd_ee_delta_pos_yaw_grasp"`` (design.md section 7's grasp primitive): the policy
+``control_mode="pd_ee_delta_pos_yaw_grasp"`` (the grasp primitive, docs/architecture.md): the policy
 moves and turns the open gripper (``dx, dy, dz, dyaw``) and decides when to grasp (last entry
 > 0). The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
 control periods, lift ``PRIMITIVE_LIFT`` m, hold until success or ``PRIMITIVE_HOLD_STEPS`` more
@@ -28,7 +28,8 @@ import numpy as np
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
-from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count, world_to_object
+from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
+from openad_gym.transforms import world_to_object
 
 PRIMITIVE_CLOSE_STEPS = 8  # control periods (0.4 s) to close on the object
 PRIMITIVE_LIFT = 0.08  # m the primitive raises the tool centre
@@ -55,45 +56,47 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self._terms: GraspTerms | None = None
         self._attempts = 0
 
-    def step(self, action):
-        if self.cfg.control_mode != GRASP_PRIMITIVE:
-            return super().step(action)
-        self._require_running()
-        a = self._check_action(action)
-        if a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
-            return super().step(action)
+    def _step_checked(self, a: np.ndarray):
+        if self.cfg.control_mode != GRASP_PRIMITIVE or a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
+            return super()._step_checked(a)
         return self._grasp_primitive()
 
     def _grasp_primitive(self):
-        """Close, lift and hold where the tool is (one env step); release and go on on failure."""
+        """Close, lift and hold where the tool is (one env step); release and go on on failure.
+
+        Each control period of the close-lift-hold is evaluated once (the hold tracker ticks once
+        a period); a success ends it and is the step's outcome as evaluated there.
+        """
         self._attempts += 1
         self._steps += 1
-        start = self.scene.tcp_pos.copy()
+        scene, control = self.scene, self.control
+        start = scene.tcp_pos
         up = np.array([0.0, 0.0, PRIMITIVE_LIFT])
         reward_start = -self.tcp_distance() if self.cfg.reward_mode == "dense" else 0.0
         targets = ([start] * PRIMITIVE_CLOSE_STEPS
                    + [start + up * (k + 1) / PRIMITIVE_LIFT_STEPS for k in range(PRIMITIVE_LIFT_STEPS)]
                    + [start + up] * PRIMITIVE_HOLD_STEPS)
         self._tracker.reset()
-        success, failure, opening = False, None, 0.0
+        failure, opening, evaluated = None, 0.0, None
         for k, target in enumerate(targets):
             if k == PRIMITIVE_CLOSE_STEPS:  # from now on squeeze a little inside the closed width
-                opening = max(self.scene.gripper.opening(self.scene.data) - PRIMITIVE_SQUEEZE, 0.0)
-            self._drive(target, None, opening)  # yaw free: the gripper keeps the yaw it came with
-            failure = self._check_failure()
+                opening = max(scene.gripper.opening(scene.data) - PRIMITIVE_SQUEEZE, 0.0)
+            control.drive(scene, target, None, opening)  # yaw free: the gripper keeps the yaw it came with
+            failure = self.failures.check(scene)
             if failure is not None:
                 break
-            success, _ = self._evaluate(self._reader.read(self.scene.data, self.episode.obj,
-                                                          self.episode.goal.affordance))
+            contacts = self._read_contacts()
+            success, reward = self._evaluate(contacts)
             if success:
+                evaluated = (contacts, success, reward)
                 break
-        if not success and failure is None:
+        if evaluated is None and failure is None:
             for _ in range(PRIMITIVE_RELEASE_STEPS):
-                self._drive(start + up, None, MAX_OPENING)
-            failure = self._check_failure()
+                control.drive(scene, start + up, None, MAX_OPENING)
+            failure = self.failures.check(scene)
             self._tracker.reset()
-            self._target = self.scene.tcp_pos
-        obs, _, terminated, truncated, info = self._finish_step(failure)
+            control.target = scene.tcp_pos
+        obs, _, terminated, truncated, info = self._finish_step(failure, evaluated)
         success = info["is_success"]
         reward = grasp_primitive_reward(self.cfg.reward_mode, reward_start, success)
         if not success and self.cfg.reward_mode == "dense":
@@ -102,14 +105,13 @@ class OpenADGraspEnv(OpenADBaseEnv):
 
     def tcp_distance(self) -> float:
         """Distance (m) from the tool centre (between the pads) to the ground-truth goal region."""
-        pos, mat = self._object_pose()
+        pos, mat = self.scene.object_frame()
         tcp = world_to_object(self.scene.tcp_pos[None], pos, mat)[0]
         return self.episode.truth.distance(tcp)
 
     def height_gain(self) -> float:
         """How far (m) the object is above where it rested."""
-        pos, _ = self._object_pose()
-        return float(pos[2] - self.episode.rest_height)
+        return float(self.scene.data.xpos[self.scene.object_body_id][2] - self.episode.rest_height)
 
     def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
         pads = pads_in_region_count(contacts)

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from openad_gym.envs.success import REGION_THRESHOLD, object_to_world
+from openad_gym.envs.success import REGION_THRESHOLD
+from openad_gym.transforms import object_to_world
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.vocabulary import AFFORDANCES
 

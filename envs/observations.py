@@ -32,8 +32,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 from gymnasium import spaces
+
+from openad_gym.control.robot import MAX_OPENING
+from openad_gym.perception.noise import apply_depth_noise
+from openad_gym.transforms import object_to_world
 
 OBS_MODES = ("state", "depth", "pointcloud")
 BIG = np.float32(10.0)  # bound of the metric entries (m, m/s): far beyond any reachable value
@@ -111,7 +116,8 @@ class Proprio:
 
 @dataclass
 class RegionSummary:
-    """The predicted goal region in the world frame, prepared once per perception run."""
+    """The predicted goal region, prepared once per perception run; every field is in the
+    **object frame** (the observation maps it into the gripper frame each step)."""
 
     region: np.ndarray  # (M, 3) object-frame points in the region (or the best points)
     weights: np.ndarray  # (M,) their scores
@@ -246,3 +252,70 @@ def project_scores(points_world: np.ndarray, scores: np.ndarray, depth: np.ndarr
     out = np.zeros(h * w, dtype=np.float64)
     np.maximum.at(out, v[vis] * w + u[vis], s[vis])
     return np.round(255.0 * np.clip(out, 0.0, 1.0)).astype(np.uint8).reshape(1, h, w)
+
+
+def read_proprio(scene, pads_touching: np.ndarray) -> Proprio:
+    """The robot's own state from the scene (``pads_touching``: (2,) 0/1 per pad)."""
+    d, site = scene.data, scene.tcp_site_id
+    vel = np.zeros(6)
+    mujoco.mj_objectVelocity(scene.model, d, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
+    return Proprio(
+        tcp_pos=d.site_xpos[site].copy(), tcp_mat=d.site_xmat[site].reshape(3, 3).copy(),
+        tcp_vel=vel[3:], yaw=scene.tcp_yaw(), gripper_width=scene.gripper.opening(d) / MAX_OPENING,
+        pad_contacts=pads_touching, joint_pos=d.qpos[scene.arm_qpos_adr].copy(),
+    )
+
+
+class EnvObserver:
+    """The observation step: robot state + tracked region (+ the depth image or the cloud) -> obs.
+
+    Owns the observation's depth camera (rebound whenever the scene's model was rebuilt) and, with
+    ``depth_noise``, draws D435-like noise (:mod:`openad_gym.perception.noise`) on its images
+    from the generator it is given (the env's ``np_random``).
+    """
+
+    def __init__(self, cfg: ObservationConfig, table_centre: np.ndarray, depth_backend: str = "raycast",
+                 depth_noise: bool = False) -> None:
+        self.cfg = cfg
+        self.builder = ObservationBuilder(cfg, table_centre)
+        self.space = self.builder.space
+        self.depth_backend = depth_backend
+        self.depth_noise = bool(depth_noise)
+        self._camera = None
+        self._camera_model = None
+
+    def observe(self, scene, pads_touching: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
+                centre_local: np.ndarray, goal_embedding: np.ndarray | None, view, region: RegionSummary,
+                rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+        proprio = read_proprio(scene, pads_touching)
+        obs = self.builder.state(proprio, region, obj_pos, obj_mat, centre_local, goal_embedding)
+        mode = self.cfg.obs_mode
+        if mode == "pointcloud":
+            obs.update(self.builder.pointcloud(proprio, view.points, view.scores, obj_pos, obj_mat))
+        elif mode == "depth":
+            frame = self.capture(scene)
+            depth = frame.depth
+            if self.depth_noise:
+                depth = apply_depth_noise(depth, rng if rng is not None else np.random.default_rng())
+            obs["depth"] = self.builder.depth_image(depth)
+            k = frame.intrinsics
+            obs["affordance_mask"] = project_scores(object_to_world(view.points, obj_pos, obj_mat), view.scores,
+                                                    depth, frame.cam_pos, frame.cam_mat, k.fx, k.fy, k.cx, k.cy)
+        return obs
+
+    def capture(self, scene):
+        """A frame of the observation's depth camera (at ``image_size``)."""
+        if self._camera_model is not scene.model:
+            self.close()
+            from openad_gym.perception.camera import make_depth_camera
+
+            self._camera = make_depth_camera(scene.model, scene.camera_name, self.cfg.image_width,
+                                             self.cfg.image_height, self.depth_backend)
+            self._camera_model = scene.model
+        return self._camera.capture(scene.data)
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
+            self._camera_model = None

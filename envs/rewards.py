@@ -1,8 +1,8 @@
 """Rewards: ``reward_mode="dense"`` (staged shaping toward the ground-truth region) or ``"sparse"``.
 
-Dense Touch follows the learning probe of design.md section 7 (what made touching learnable by
-PPO in minutes): minus the distance from the tool centre to the nearest ground-truth region
-point, plus a success bonus, minus a penalty for shoving the object away.
+Dense Touch follows the early learning probe (what made touching learnable by PPO in minutes):
+minus the distance from the nearer fingertip (the pads' lower edge centres) to the nearest
+ground-truth region point, plus a success bonus, minus a penalty for shoving the object away.
 
 Dense Grasp is staged (reach, align, close, lift, hold), each stage bounded so a later stage
 always pays more than an earlier one:
@@ -41,9 +41,9 @@ def check_reward_mode(mode: str) -> str:
 
 @dataclass
 class TouchTerms:
-    """The quantities a Touch reward is made of (also reported in ``info["reward_terms"]``)."""
+    """The quantities a Touch reward is made of (``distance`` and ``displacement`` are reported in ``info`` as ``distance`` and ``object_shift``)."""
 
-    distance: float  # tool centre to the nearest ground-truth region point (m)
+    distance: float  # nearer fingertip to the nearest ground-truth region point (m)
     displacement: float  # object shift from its resting place (m)
     success: bool
 

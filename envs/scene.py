@@ -32,6 +32,7 @@ from openad_gym.control.robot import (
 )
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.objects.mjcf import add_object
+from openad_gym.transforms import look_at_quat, tool_yaw, yaw_quat  # noqa: F401  (look_at_quat, yaw_quat: re-exported)
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object/free"  # add_object's freejoint name; geoms are "object/<part name>"
@@ -77,27 +78,6 @@ class SceneConfig:
     def control_dt(self) -> float:
         """Seconds of simulated time per control step."""
         return self.timestep * self.n_substeps
-
-
-def look_at_quat(pos: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
-    """Quaternion (w, x, y, z) of a MuJoCo camera at ``pos`` looking at ``target`` (camera -z forward, y up)."""
-    forward = np.asarray(target, float) - np.asarray(pos, float)
-    if np.linalg.norm(forward) < 1e-9:
-        raise ValueError(f"camera position {pos} and target {target} coincide")
-    z = -forward / np.linalg.norm(forward)
-    x = np.cross(up, z)
-    if np.linalg.norm(x) < 1e-9:
-        x = np.array([1.0, 0.0, 0.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).ravel())
-    return quat
-
-
-def yaw_quat(yaw: float) -> np.ndarray:
-    """Quaternion of a rotation by ``yaw`` radians about the world z axis."""
-    return np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
 
 
 def add_table(spec: mujoco.MjSpec, cfg: SceneConfig, visual: bool = True) -> None:
@@ -274,13 +254,6 @@ class Scene:
         self.gripper.set_opening(self.data, opening)
         mujoco.mj_forward(self.model, self.data)
 
-    def set_arm_ctrl(self, q_target: np.ndarray) -> None:
-        """Write seven joint position targets into the arm's actuators (must be finite)."""
-        q_target = np.asarray(q_target, dtype=float)
-        if q_target.shape != (7,) or not np.all(np.isfinite(q_target)):
-            raise ValueError(f"arm targets must be 7 finite numbers, got {q_target}")
-        self.data.ctrl[self.arm_actuator_ids] = q_target
-
     def step(self, ctrl: np.ndarray | None = None, n_substeps: int | None = None) -> None:
         """Advance physics ``n_substeps`` (config default) steps holding ``ctrl``.
 
@@ -317,6 +290,32 @@ class Scene:
     def arm_q(self) -> np.ndarray:
         """Measured arm joint angles."""
         return self.data.qpos[self.arm_qpos_adr].copy()
+
+    def object_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation matrix (3, 3) of the object body (copies): the object frame."""
+        d, b = self.data, self.object_body_id
+        return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
+
+    def tcp_yaw(self) -> float:
+        """Yaw (rad) of the top-down tool (:func:`openad_gym.transforms.tool_yaw`)."""
+        return tool_yaw(self.data.site_xmat[self.tcp_site_id].reshape(3, 3))
+
+    def fingertips(self) -> np.ndarray:
+        """(2, 3) world points at the tips of the two pads (the pads' lower edge centres), left, right."""
+        d = self.data
+        out = np.empty((2, 3))
+        for k, g in enumerate(self.pad_geom_ids):
+            out[k] = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3)[:, 2] * self.model.geom_size[g][2]
+        return out
+
+    def finger_geoms(self) -> list[list[int]]:
+        """Geom ids of each finger (pad and link), left then right."""
+        m = self.model
+        groups = []
+        for side in ("left", "right"):
+            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{side}_{part}") for part in ("pad", "finger_link")]
+            groups.append([i for i in ids if i >= 0])
+        return groups
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and quaternion (w, x, y, z) of the object body."""

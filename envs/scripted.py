@@ -18,7 +18,7 @@ import numpy as np
 
 from openad_gym.control.robot import GRIPPER_GEOMS, MAX_OPENING
 from openad_gym.envs.base import OpenADBaseEnv
-from openad_gym.envs.success import world_to_object
+from openad_gym.transforms import world_to_object
 from openad_gym.objects.geometry import parts_bounds, union_sdf
 
 SAFE_CLEARANCE = 0.05  # m above the object's top for moves across it
@@ -149,8 +149,12 @@ class TouchPlan:
         return [world_to_object(w[None], obj_pos, obj_mat)[0] for w in self.waypoints]
 
 
-def plan_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPlan:
+def plan_ground_truth_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPlan:
     """Pick a ground-truth region point, a finger configuration and a collision-free path to it.
+
+    The ground-truth solvability check's planner (it reads ``env.ground_truth`` and the gripper's
+    geoms). A policy that plans on what it perceives uses
+    :func:`openad_gym.agents.grasp_planner.plan_touch` instead.
 
     Candidates are ranked by depth inside the region (capped at 3 cm), facing up, and score;
     points facing down are last. An up-facing point is approached straight down. Any other is
@@ -212,13 +216,13 @@ def plan_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPlan:
 
 @dataclass
 class ScriptedToucher:
-    """Touch the goal region by moving a fingertip to a ground-truth point (see :func:`plan_touch`)."""
+    """Touch the goal region by moving a fingertip to a ground-truth point (see :func:`plan_ground_truth_touch`)."""
 
     env: OpenADBaseEnv
     tolerance: float = 0.006
 
     def reset(self) -> None:
-        self.plan = plan_touch(self.env)
+        self.plan = plan_ground_truth_touch(self.env)
         self._local = self.plan.in_object_frame(*self.env.object_pose())
         self.phase = 0
 

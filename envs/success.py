@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
+from openad_gym.transforms import object_to_world, world_to_object  # noqa: F401  (re-exported; one home)
 from openad_gym.vocabulary import AFFORDANCES
 
 REGION_THRESHOLD = 0.5
@@ -55,16 +56,6 @@ class Contacts:
             "points": self.points.round(5).tolist(),
             "scores": self.scores.round(4).tolist(),
         }
-
-
-def world_to_object(points: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
-    """World points (N, 3) into the frame of a body at ``obj_pos`` with rotation ``obj_mat`` (3, 3)."""
-    return (points - obj_pos) @ obj_mat
-
-
-def object_to_world(points: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
-    """Object-frame points (N, 3) into the world frame."""
-    return points @ obj_mat.T + obj_pos
 
 
 class ContactReader:

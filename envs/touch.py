@@ -11,7 +11,8 @@ import numpy as np
 
 from openad_gym.envs.base import OpenADBaseEnv
 from openad_gym.envs.rewards import TouchTerms, touch_reward
-from openad_gym.envs.success import Contacts, touch_success, world_to_object
+from openad_gym.envs.success import Contacts, touch_success
+from openad_gym.transforms import world_to_object
 
 
 class OpenADTouchEnv(OpenADBaseEnv):
@@ -22,13 +23,13 @@ class OpenADTouchEnv(OpenADBaseEnv):
 
     def fingertip_distance(self) -> float:
         """Distance (m) from the nearer fingertip to the ground-truth goal region."""
-        pos, mat = self._object_pose()
-        tips = world_to_object(self.fingertips(), pos, mat)
+        pos, mat = self.scene.object_frame()
+        tips = world_to_object(self.scene.fingertips(), pos, mat)
         return self.episode.truth.distance_many(tips)
 
     def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
         success = touch_success(contacts)
-        pos, _ = self._object_pose()
+        pos = self.scene.data.xpos[self.scene.object_body_id]
         shift = float(np.linalg.norm(pos[:2] - self.episode.rest_pos[:2]))
         self._terms = TouchTerms(distance=self.fingertip_distance(), displacement=shift, success=success)
         return success, touch_reward(self.cfg.reward_mode, self._terms)

@@ -18,19 +18,9 @@ import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import DepthFrame, RayCastDepthCamera
+from openad_gym.transforms import look_at_mat, mat_to_quat
 
 FILL_MARGIN = 1.08  # field of view this much wider than the bounding sphere
-
-
-def look_mat(cam_pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """World rotation (columns x, y, z) of a MuJoCo camera at ``cam_pos`` looking at ``target``."""
-    z = cam_pos - target
-    z = z / np.linalg.norm(z)
-    x = np.cross([0.0, 0.0, 1.0], z)
-    if np.linalg.norm(x) < 1e-9:
-        x = np.array([1.0, 0.0, 0.0])
-    x = x / np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, obj_pos: np.ndarray,
@@ -49,9 +39,7 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
         fovy = math.degrees(2.0 * math.asin(radius / dist)) * FILL_MARGIN
     body = model.cam_bodyid[camera_id]
     body_mat = data.xmat[body].reshape(3, 3)
-    local = body_mat.T @ look_mat(cam_pos, centre)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, local.ravel())
+    quat = mat_to_quat(body_mat.T @ look_at_mat(cam_pos, centre))
     saved_quat, saved_fovy = model.cam_quat[camera_id].copy(), float(model.cam_fovy[camera_id])
     try:
         model.cam_quat[camera_id] = quat
@@ -64,3 +52,12 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
         model.cam_fovy[camera_id] = saved_fovy
         mujoco.mj_camlight(model, data)
     return frame
+
+
+def capture_object(scene, obj: ObjectInstance, resolution: int):
+    """The perception step's input: a zoomed frame of the scene's object at its current pose."""
+    from openad_gym.envs.affordance_view import PerceptionFrame
+
+    pos, mat = scene.object_frame()
+    frame = zoomed_capture(scene.model, scene.data, scene.camera_id, pos, mat, obj, resolution)
+    return PerceptionFrame(frame, scene.object_geom_ids, pos, mat)

@@ -88,6 +88,9 @@ def test_embedding_regression_zero_at_target():
     assert embedding_regression(-emb, text, target).item() == pytest.approx(4.0, abs=1e-5)
 
 
+# ~5 s; learning through the real loss is also tested (2 s) by
+# test_train.py::test_training_lowers_the_loss_and_learns
+@pytest.mark.slow
 def test_head_learns_a_toy_split():
     """A few steps of the real loss separate two labelled halves of a cloud."""
     torch.manual_seed(0)

@@ -5,18 +5,8 @@ import pytest
 import torch
 
 from openad_gym.cli import main
-from test_agents_toyenv import TOY_ID, register_toy, write_toy_hyperparams
 
 torch.set_num_threads(1)
-register_toy()
-
-
-@pytest.fixture
-def hp(tmp_path):
-    d = tmp_path / "hp"
-    d.mkdir()
-    write_toy_hyperparams(d)
-    return d
 
 
 def _tree(folder):
@@ -40,10 +30,11 @@ REFUSED_TRAIN = [
 
 
 @pytest.mark.parametrize("extra,message", REFUSED_TRAIN, ids=[" ".join(e) for e, _ in REFUSED_TRAIN])
-def test_refused_train_leaves_no_folder_behind(hp, tmp_path, capsys, extra, message):
+def test_refused_train_leaves_no_folder_behind(toy_env_id, toy_hp, tmp_path, capsys, extra, message):
     out = tmp_path / "run"
     threads = torch.get_num_threads()
-    rc = main(["train", "--env", TOY_ID, "--hyperparams", str(hp), "--out", str(out), "--no-progress", *extra])
+    rc = main(["train", "--env", toy_env_id, "--hyperparams", str(toy_hp), "--out", str(out), "--no-progress",
+               *extra])
     err = capsys.readouterr().err
     assert rc == 2 and f"openad-gym: error: " in err and message in err, err
     assert "Traceback" not in err
@@ -52,26 +43,24 @@ def test_refused_train_leaves_no_folder_behind(hp, tmp_path, capsys, extra, mess
 
 
 @pytest.mark.parametrize("extra,message", REFUSED_TRAIN[:3], ids=[" ".join(e) for e, _ in REFUSED_TRAIN[:3]])
-def test_refused_train_leaves_an_existing_folder_as_it_was(hp, tmp_path, capsys, extra, message):
+def test_refused_train_leaves_an_existing_folder_as_it_was(toy_env_id, toy_hp, tmp_path, capsys, extra, message):
     out = tmp_path / "run"
     (out / "notes").mkdir(parents=True)
     (out / "notes" / "todo.txt").write_text("keep me\n")
     before = _tree(out)
-    rc = main(["train", "--env", TOY_ID, "--hyperparams", str(hp), "--out", str(out), "--no-progress", *extra])
+    rc = main(["train", "--env", toy_env_id, "--hyperparams", str(toy_hp), "--out", str(out), "--no-progress",
+               *extra])
     assert rc == 2 and message in capsys.readouterr().err
     assert _tree(out) == before and (out / "notes" / "todo.txt").read_text() == "keep me\n"
 
 
-def test_bad_hyperparameter_file_values_are_named(tmp_path, capsys):
-    hp = tmp_path / "hp"
-    hp.mkdir()
-    write_toy_hyperparams(hp)
-    path = hp / f"{TOY_ID}.yaml"
+def test_bad_hyperparameter_file_values_are_named(toy_env_id, toy_hp, tmp_path, capsys):
+    path = toy_hp / f"{toy_env_id}.yaml"
     path.write_text(path.read_text().replace("checkpoint_freq: 256", "checkpoint_freq: 0"))
     out = tmp_path / "run"
-    assert main(["train", "--env", TOY_ID, "--hyperparams", str(hp), "--out", str(out)]) == 2
+    assert main(["train", "--env", toy_env_id, "--hyperparams", str(toy_hp), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert f"{TOY_ID}.yaml: checkpoint_freq must be an integer >= 1, got 0" in err and not out.exists()
+    assert f"{toy_env_id}.yaml: checkpoint_freq must be an integer >= 1, got 0" in err and not out.exists()
 
 
 REFUSED_EVAL = [
@@ -86,9 +75,9 @@ REFUSED_EVAL = [
 
 
 @pytest.mark.parametrize("extra,message", REFUSED_EVAL, ids=[" ".join(e) for e, _ in REFUSED_EVAL])
-def test_refused_evaluate_names_the_bad_value(tmp_path, capsys, extra, message):
+def test_refused_evaluate_names_the_bad_value(toy_env_id, tmp_path, capsys, extra, message):
     out = tmp_path / "ev"
-    rc = main(["evaluate", "--env", TOY_ID, "--policy", "random", "--episodes", "2", "--out", str(out),
+    rc = main(["evaluate", "--env", toy_env_id, "--policy", "random", "--episodes", "2", "--out", str(out),
                "--no-progress", *extra])
     err = capsys.readouterr().err
     assert rc == 2 and message in err and "Traceback" not in err, err

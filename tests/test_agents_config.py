@@ -2,7 +2,7 @@
 
 import pytest
 
-from openad_gym.agents.config import load_algo_config, parse_schedule
+from openad_gym.agents.config import ALGOS, algo_class, load_algo_config, parse_schedule
 
 
 @pytest.mark.parametrize("env_id", ["OpenADTouch-v0", "OpenADGrasp-v0"])
@@ -29,3 +29,12 @@ def test_unknown_algo_and_env_are_named():
         load_algo_config("OpenADTouch-v0", "dqn")
     with pytest.raises(ValueError, match="'Nope-v0'"):
         load_algo_config("Nope-v0", "ppo")
+
+
+def test_every_algo_name_has_one_sb3_class():
+    from stable_baselines3 import PPO, SAC
+
+    assert {a: algo_class(a) for a in ALGOS} == {"ppo": PPO, "sac": SAC}
+    assert algo_class("PPO") is PPO
+    with pytest.raises(ValueError, match="unknown algo 'a2c'; known: ppo, sac"):
+        algo_class("a2c")

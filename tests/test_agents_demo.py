@@ -4,13 +4,10 @@ import json
 
 from openad_gym.agents.demo import DemoSettings, demo
 from openad_gym.cli import main
-from test_agents_toyenv import TOY_ID, register_toy
-
-register_toy()
 
 
-def test_demo_falls_back_to_scripted_and_says_so(tmp_path, capsys):
-    assert demo(DemoSettings(episodes=6, out=tmp_path, env_ids=(TOY_ID,), progress_bar=False)) == 0
+def test_demo_falls_back_to_scripted_and_says_so(toy_env_id, tmp_path, capsys):
+    assert demo(DemoSettings(episodes=6, out=tmp_path, env_ids=(toy_env_id,), progress_bar=False)) == 0
     captured = capsys.readouterr()
     assert "no shipped policy for ToyTouch-v0" in captured.err and "SCRIPTED" in captured.err
     assert "scripted baseline" in captured.out
@@ -20,8 +17,8 @@ def test_demo_falls_back_to_scripted_and_says_so(tmp_path, capsys):
     assert len(data["episodes"]) == 6
 
 
-def test_evaluate_cli_writes_a_report(tmp_path, capsys):
-    rc = main(["evaluate", "--env", TOY_ID, "--policy", "scripted", "--goals", "synonyms", "--episodes", "4",
+def test_evaluate_cli_writes_a_report(toy_env_id, tmp_path, capsys):
+    rc = main(["evaluate", "--env", toy_env_id, "--policy", "scripted", "--goals", "synonyms", "--episodes", "4",
                "--perception", "detector,oracle", "--out", str(tmp_path), "--no-progress"])
     assert rc == 0
     out = capsys.readouterr().out
@@ -29,15 +26,15 @@ def test_evaluate_cli_writes_a_report(tmp_path, capsys):
     assert (tmp_path / "summary.json").is_file()
 
 
-def test_evaluate_cli_errors_are_clear(tmp_path, capsys):
-    assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--video", "1", "--no-progress"]) == 2
+def test_evaluate_cli_errors_are_clear(toy_env_id, tmp_path, capsys):
+    assert main(["evaluate", "--env", toy_env_id, "--policy", "random", "--video", "1", "--no-progress"]) == 2
     assert "--video needs --out" in capsys.readouterr().err
-    assert main(["evaluate", "--env", TOY_ID, "--policy", "default", "--no-progress"]) == 2
+    assert main(["evaluate", "--env", toy_env_id, "--policy", "default", "--no-progress"]) == 2
     assert "no shipped policy for ToyTouch-v0" in capsys.readouterr().err
 
 
-def test_demo_without_a_detector_says_so_and_uses_the_oracle(tmp_path, capsys):
-    assert demo(DemoSettings(episodes=3, out=tmp_path, env_ids=(TOY_ID,), progress_bar=False, video=0,
+def test_demo_without_a_detector_says_so_and_uses_the_oracle(toy_env_id, tmp_path, capsys):
+    assert demo(DemoSettings(episodes=3, out=tmp_path, env_ids=(toy_env_id,), progress_bar=False, video=0,
                              env_kwargs={"missing_detector": True})) == 0
     err = capsys.readouterr().err
     assert "no shipped detector" in err and "ORACLE" in err

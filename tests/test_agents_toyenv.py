@@ -1,159 +1,24 @@
-"""A small stand-in for the openad-gym envs, used to test the agents layer in isolation.
-
-``ToyTouch-v0``: a point "fingertip" moves by up to 2 cm a step toward a target region; the
-observation carries the region centroid relative to the tip (as the real env's ``state`` mode
-does, gripper frame = world axes here) and the info dict the same keys as the real envs.
-``perception="detector"`` adds a fixed offset error to the region the policy sees.
-"""
+"""The toy env (``ToyTouch-v0``, defined in conftest.py) is a valid, solvable Gymnasium env."""
 
 from __future__ import annotations
 
-import os
-import signal
-
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from openad_gym.vocabulary import AFFORDANCES
-
-TOY_ID = "ToyTouch-v0"
-TOY_OTHER_ID = "ToyReach-v0"
-"""The same toy under another id (a policy trained on one is refused on the other)."""
-TOY_CATEGORIES = ("Mug", "Bottle", "Knife")
+# Transitional re-export for test_evaluate.py and test_agents_scripted.py, which still import
+# these names from here; new tests take the conftest fixtures (toy_env_id, toy_hp, toy_env_cls).
+from conftest import (  # noqa: F401
+    TOY_CATEGORIES, TOY_ID, TOY_OTHER_ID, ToyTouchEnv, register_toy, write_toy_hyperparams,
+)
 
 
-class ToyTouchEnv(gym.Env):
-    """Reach a target point within 1.5 cm; dense reward -distance, +10 on success."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
-
-    def __init__(self, perception: str = "detector", obs_mode: str = "state", reward_mode: str = "dense",
-                 render_mode: str | None = None, extra_obs: int = 0, interrupt_at: int = 0,
-                 missing_detector: bool = False, crash_at: int = 0, sigint_at: int = 0):
-        if perception not in ("detector", "oracle"):
-            raise ValueError(f"unknown perception {perception!r}")
-        if perception == "detector" and missing_detector:  # like the real envs without a checkpoint
-            raise FileNotFoundError("no shipped detector checkpoint at assets/detector/detector.pt")
-        self.perception = perception
-        self.interrupt_at = interrupt_at  # raise KeyboardInterrupt at this step count (tests resume)
-        self.crash_at = crash_at  # raise RuntimeError at this step count (tests error recovery)
-        self.sigint_at = sigint_at  # send this process a real SIGINT at this step count (tests Ctrl-C)
-        self.steps = 0
-        self.render_mode = render_mode
-        self.categories = TOY_CATEGORIES
-        entries = {
-            "tcp_pos": spaces.Box(-1, 1, (3,), np.float32),
-            "region_centroid": spaces.Box(-2, 2, (3,), np.float32),
-            "region_normal": spaces.Box(-1, 1, (3,), np.float32),
-            "object_pos": spaces.Box(-2, 2, (3,), np.float32),
-            "gripper": spaces.Box(0, 1, (3,), np.float32),
-        }
-        if extra_obs:
-            entries["extra"] = spaces.Box(-1, 1, (extra_obs,), np.float32)
-        self.observation_space = spaces.Dict(entries)
-        self.action_space = spaces.Box(-1, 1, (4,), np.float32)
-        self.tip = np.zeros(3)
-        self.target = np.zeros(3)
-        self.bias = np.zeros(3)
-        self.width = 1.0
-        self.goal, self.affordance, self.category = "grasp", "grasp", "Mug"
-
-    def _obs(self) -> dict:
-        seen = self.target + self.bias
-        obs = {
-            "tcp_pos": self.tip.astype(np.float32),
-            "region_centroid": (seen - self.tip).astype(np.float32),
-            "region_normal": np.array([0, 0, 1], np.float32),
-            "object_pos": (seen - self.tip).astype(np.float32),
-            "gripper": np.array([self.width, 0, 0], np.float32),
-        }
-        if "extra" in self.observation_space.spaces:
-            obs["extra"] = np.zeros(self.observation_space["extra"].shape, np.float32)
-        return obs
-
-    def _info(self, success: bool) -> dict:
-        return {"is_success": success, "category": self.category, "goal": self.goal,
-                "affordance": self.affordance, "goal_seen": self.goal in AFFORDANCES, "failure": None}
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        options = options or {}
-        self.goal = options.get("goal", "grasp")
-        self.affordance = options.get("affordance", self.goal)
-        self.category = options.get("category", "Mug")
-        self.tip = self.np_random.uniform(-0.1, 0.1, 3)
-        self.target = self.np_random.uniform(-0.15, 0.15, 3)
-        # "detector" errs by 3 cm on synonyms (unseen phrases), like a weaker zero-shot mask
-        unseen = self.goal not in AFFORDANCES
-        self.bias = np.array([0.03, 0.0, 0.0]) if (self.perception == "detector" and unseen) else np.zeros(3)
-        self.width = 1.0
-        return self._obs(), self._info(False)
-
-    def step(self, action):
-        self.steps += 1
-        if self.interrupt_at and self.steps == self.interrupt_at:
-            raise KeyboardInterrupt
-        if self.sigint_at and self.steps == self.sigint_at:
-            os.kill(os.getpid(), signal.SIGINT)
-        if self.crash_at and self.steps % self.crash_at == 0:
-            raise RuntimeError("toy simulation went unstable")
-        action = np.clip(np.asarray(action, dtype=np.float64), -1, 1)
-        self.tip = np.clip(self.tip + 0.02 * action[:3], -0.5, 0.5)
-        self.width = float((1.0 - action[-1]) / 2.0)  # like the real envs: -1 open, +1 closed
-        dist = float(np.linalg.norm(self.tip - self.target))
-        success = dist < 0.015
-        reward = -dist + (10.0 if success else 0.0)
-        return self._obs(), reward, success, False, self._info(success)
-
-    def render(self):
-        img = np.full((32, 32, 3), 255, np.uint8)
-        for p, colour in ((self.target, (255, 0, 0)), (self.tip, (0, 0, 255))):
-            u, v = (np.clip((p[:2] + 0.5) * 32, 0, 31)).astype(int)
-            img[v, u] = colour
-        return img
-
-
-def register_toy() -> str:
-    """Register ``ToyTouch-v0`` (and ``ToyReach-v0``, the same env) once; returns the first id."""
-    for env_id in (TOY_ID, TOY_OTHER_ID):
-        if env_id not in gym.registry:
-            gym.register(env_id, entry_point=ToyTouchEnv, max_episode_steps=40)
-    return TOY_ID
-
-
-TOY_YAML = """
-ppo:
-  policy: MultiInputPolicy
-  n_envs: 2
-  n_timesteps: 512
-  normalize: {norm_obs: true, norm_reward: true}
-  env_kwargs: {}
-  eval_freq: 256
-  eval_episodes: 3
-  checkpoint_freq: 256
-  n_steps: 128
-  batch_size: 64
-  n_epochs: 2
-  learning_rate: lin_3e-4
-  gamma: 0.98
-  policy_kwargs: {net_arch: [32, 32]}
-"""
-
-
-def write_toy_hyperparams(directory) -> None:
-    """A tiny PPO config for ToyTouch-v0 in ``directory``."""
-    (directory / f"{TOY_ID}.yaml").write_text(TOY_YAML)
-
-
-def test_toy_env_passes_the_checkers():
+def test_toy_env_passes_the_checkers(toy_env_cls):
     from gymnasium.utils.env_checker import check_env
 
-    check_env(ToyTouchEnv(), skip_render_check=True)
+    check_env(toy_env_cls(), skip_render_check=True)
 
 
-def test_toy_env_can_be_solved_by_moving_to_the_region():
-    env = ToyTouchEnv(perception="oracle")
+def test_toy_env_can_be_solved_by_moving_to_the_region(toy_env_cls):
+    env = toy_env_cls(perception="oracle")
     obs, _ = env.reset(seed=0)
     for _ in range(40):
         obs, _, term, _, info = env.step(np.append(np.clip(obs["region_centroid"] / 0.02, -1, 1), 0))

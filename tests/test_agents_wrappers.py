@@ -4,32 +4,37 @@ import numpy as np
 import pytest
 
 from openad_gym.agents.wrappers import RecoverEnvErrors
-from test_agents_toyenv import ToyTouchEnv
 
 
-class Flaky(ToyTouchEnv):
-    def __init__(self, fail_step=3, fail_resets=0):
-        super().__init__(perception="oracle")
-        self.fail_step, self.fail_resets, self.n = fail_step, fail_resets, 0
+@pytest.fixture
+def flaky(toy_env_cls):
+    """The toy env, failing at step ``fail_step`` and on its first ``fail_resets`` resets."""
 
-    def reset(self, *, seed=None, options=None):
-        if self.fail_resets:
-            self.fail_resets -= 1
-            raise ValueError("the camera is inside the object's bounding sphere")
-        self.n = 0
-        return super().reset(seed=seed, options=options)
+    class Flaky(toy_env_cls):
+        def __init__(self, fail_step=3, fail_resets=0):
+            super().__init__(perception="oracle")
+            self.fail_step, self.fail_resets, self.n = fail_step, fail_resets, 0
 
-    def step(self, action):
-        self.n += 1
-        if self.n == self.fail_step:
-            raise RuntimeError("simulation exploded")
-        if not np.all(np.isfinite(action)):
-            raise ValueError("action holds NaN")
-        return super().step(action)
+        def reset(self, *, seed=None, options=None):
+            if self.fail_resets:
+                self.fail_resets -= 1
+                raise ValueError("the camera is inside the object's bounding sphere")
+            self.n = 0
+            return super().reset(seed=seed, options=options)
+
+        def step(self, action):
+            self.n += 1
+            if self.n == self.fail_step:
+                raise RuntimeError("simulation exploded")
+            if not np.all(np.isfinite(action)):
+                raise ValueError("action holds NaN")
+            return super().step(action)
+
+    return Flaky
 
 
-def test_step_error_truncates_the_episode(capsys):
-    env = RecoverEnvErrors(Flaky())
+def test_step_error_truncates_the_episode(flaky, capsys):
+    env = RecoverEnvErrors(flaky())
     obs, _ = env.reset(seed=0)
     for _ in range(2):
         obs, *_ = env.step(np.zeros(4))
@@ -40,22 +45,22 @@ def test_step_error_truncates_the_episode(capsys):
     assert env.errors == 1 and "simulation exploded" in capsys.readouterr().err
 
 
-def test_reset_is_retried_and_bad_actions_still_raise():
-    env = RecoverEnvErrors(Flaky(fail_resets=2))
+def test_reset_is_retried_and_bad_actions_still_raise(flaky):
+    env = RecoverEnvErrors(flaky(fail_resets=2))
     env.reset(seed=0)
     assert env.errors == 2
     with pytest.raises(ValueError, match="action"):
         env.step(np.full(4, np.nan))
     with pytest.raises(ValueError, match="bounding sphere"):
-        RecoverEnvErrors(Flaky(fail_resets=9), max_reset_tries=3).reset(seed=0)
+        RecoverEnvErrors(flaky(fail_resets=9), max_reset_tries=3).reset(seed=0)
 
 
-def test_a_training_stop_signal_is_never_swallowed():
+def test_a_training_stop_signal_is_never_swallowed(toy_env_cls):
     """SIGTERM raises the trainer's _Terminate inside whatever runs, often an env step: it must
     reach the training loop (which checkpoints and stops), not end one episode."""
     from openad_gym.agents.train import _Terminate
 
-    class Stopped(ToyTouchEnv):
+    class Stopped(toy_env_cls):
         def step(self, action):
             raise _Terminate()
 

@@ -72,7 +72,7 @@ def test_release_config_with_clip_head_matches_published_size():
     from openad_gym.affordance.model import ModelConfig, OpenADModel
 
     m = OpenADModel(ModelConfig(backbone="pointnet2", text_encoder="clip", text_dim=512))
-    assert 1_740_000 <= count_parameters(m) <= 1_800_000  # design.md: about 1.78 M
+    assert 1_740_000 <= count_parameters(m) <= 1_800_000  # the OpenAD release's pn2 model: about 1.78 M
 
 
 @pytest.mark.parametrize("name", ["fast", "pointnet2"])

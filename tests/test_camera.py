@@ -151,3 +151,86 @@ def test_auto_falls_back_with_warning(scene, monkeypatch):
     with pytest.warns(RuntimeWarning, match="ray-cast"):
         cam = camera_mod.make_depth_camera(model, "cam", 32, 24, backend="auto")
     assert cam.backend == "raycast"
+
+
+MOVING_SCENE = """
+<mujoco>
+  <worldbody>
+    <light pos="0 0 3"/>
+    <geom name="floor" type="plane" size="1 1 0.1"/>
+    <geom name="table" type="box" pos="0 0 0.1" size="0.3 0.3 0.1"/>
+    <body name="arm" pos="0 0 0.2">
+      <joint name="hinge" type="hinge" axis="0 1 0.3"/>
+      <geom name="link" type="capsule" fromto="0 0 0 0.25 0 0.1" size="0.03"/>
+      <geom name="ball" type="sphere" pos="0.25 0 0.1" size="0.04"/>
+      <body name="tip" pos="0.25 0 0.1">
+        <joint name="slide" type="slide" axis="0 0 1"/>
+        <geom name="cyl" type="cylinder" size="0.02 0.05" euler="30 0 0"/>
+        <geom name="ell" type="ellipsoid" pos="0.05 0 0" size="0.03 0.02 0.01"/>
+      </body>
+    </body>
+    <body name="obj" pos="0.1 0.1 0.25">
+      <freejoint/>
+      <geom type="box" size="0.04 0.02 0.01"/>
+      <geom type="box" pos="0.03 0 0.02" size="0.01 0.01 0.01" euler="0 0 40"/>
+      <geom type="box" pos="-0.03 0 0.02" size="0.01 0.01 0.01"/>
+      <geom type="box" pos="0 0.01 0.02" size="0.01 0.01 0.01"/>
+      <geom type="box" pos="0 -0.01 0.02" size="0.01 0.01 0.01"/>
+      <geom type="sphere" pos="0 0 0.04" size="0.01"/>
+    </body>
+    <camera name="cam" pos="0.9 0.2 0.8" xyaxes="-0.2 1 0 -0.6 -0.1 0.8" fovy="58"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("normals", [False, True])
+def test_static_cache_gives_the_full_cast_image(normals):
+    # Re-casting only the rays that may hit moving geoms (and reusing the static answers) must give
+    # the image a full cast gives, bit for bit, as bodies move, leave and re-enter pixels, the camera
+    # moves, and a static geom changes.
+    model = mujoco.MjModel.from_xml_string(MOVING_SCENE)
+    data = mujoco.MjData(model)
+    cached = RayCastDepthCamera(model, "cam", 40, 30, normals=normals)
+    full = RayCastDepthCamera(model, "cam", 40, 30, normals=normals, static_cache=False)
+    assert cached.static_cache and not full.static_cache
+    rng = np.random.default_rng(0)
+    casts = []
+    for k in range(80):
+        data.qpos[0] = 1.2 * math.sin(0.15 * k)
+        data.qpos[1] = 0.1 * math.cos(0.2 * k)
+        data.qpos[2:5] = [0.1 + 0.2 * math.sin(0.1 * k), 0.1 * math.cos(0.13 * k), 0.25]
+        data.qpos[5:9] = rng.normal(size=4)
+        data.qpos[5:9] /= np.linalg.norm(data.qpos[5:9])
+        if k == 50:
+            model.cam_pos[0] += [0.01, -0.02, 0.0]
+        if k == 65:
+            model.geom_size[1, 2] += 0.01  # the table grows: the static answers are stale
+        mujoco.mj_forward(model, data)
+        a, b = cached.capture(data), full.capture(data)
+        np.testing.assert_array_equal(a.depth, b.depth, err_msg=f"frame {k}")
+        np.testing.assert_array_equal(a.geom_id, b.geom_id, err_msg=f"frame {k}")
+        if normals:
+            np.testing.assert_array_equal(a.normal, b.normal, err_msg=f"frame {k}")
+        else:
+            assert a.normal is None and b.normal is None
+        np.testing.assert_array_equal(a.cam_pos, b.cam_pos)
+        np.testing.assert_array_equal(a.cam_mat, b.cam_mat)
+        casts.append(cached.last_cast)
+    assert casts[0] == 40 * 30 and casts[50] == 40 * 30 and casts[65] == 40 * 30
+    assert np.median(casts) < 0.6 * 40 * 30  # most rays come from the cache
+
+
+def test_static_cache_falls_back_to_a_full_cast_when_a_box_reaches_behind_the_camera():
+    model = mujoco.MjModel.from_xml_string(MOVING_SCENE)
+    data = mujoco.MjData(model)
+    cam = RayCastDepthCamera(model, "cam", 20, 15)
+    full = RayCastDepthCamera(model, "cam", 20, 15, static_cache=False)
+    mujoco.mj_forward(model, data)
+    cam.capture(data)
+    data.qpos[2:5] = model.cam_pos[0]  # the free box sits on the camera centre
+    mujoco.mj_forward(model, data)
+    a, b = cam.capture(data), full.capture(data)
+    assert cam.last_cast == 20 * 15
+    np.testing.assert_array_equal(a.depth, b.depth)
+    np.testing.assert_array_equal(a.geom_id, b.geom_id)

@@ -8,9 +8,10 @@ import torch
 
 from openad_gym.affordance import detector as det_mod
 from openad_gym.affordance.checkpoint import read_checkpoint, save_checkpoint
-from openad_gym.affordance.detector import AffordanceDetector, check_points, normalize_cloud
+from openad_gym.affordance.detector import AffordanceDetector, check_points
 from openad_gym.affordance.model import ModelConfig, OpenADModel
 from openad_gym.affordance.text import load_text_encoder
+from openad_gym.perception.sampling import normalize_cloud
 from openad_gym.vocabulary import TRAIN_LABELS
 
 torch.set_num_threads(1)

@@ -8,11 +8,12 @@ import pytest
 import torch
 
 from openad_gym.affordance import detector as det_mod
-from openad_gym.affordance.detector import AffordanceDetector, cloud_frame, inlier_mask
+from openad_gym.affordance.detector import AffordanceDetector
 from openad_gym.affordance.labelsets import LabelSet
 from openad_gym.affordance.model import ModelConfig, OpenADModel
 from openad_gym.affordance.text import load_text_encoder
 from openad_gym.affordance.toy import TOY_CATEGORIES, toy_cloud
+from openad_gym.perception.sampling import cloud_frame, inlier_mask, normalize_cloud
 
 torch.set_num_threads(1)
 LABELS = ["grasp", "pour", "grab"]
@@ -96,7 +97,7 @@ def test_float32_clouds_are_normalised_bit_for_bit_as_in_training():
         pts = toy_cloud(c, 2048, rng)[0].astype(np.float32)
         centred = pts - pts.mean(0, keepdims=True)  # the training-time formula
         old = (centred / float(np.sqrt((centred ** 2).sum(1)).max())).astype(np.float32)
-        np.testing.assert_array_equal(det_mod.normalize_cloud(pts), old)
+        np.testing.assert_array_equal(normalize_cloud(pts), old)
 
 
 def test_clean_clouds_are_normalised_as_before(det):
@@ -111,7 +112,7 @@ def test_clean_clouds_are_normalised_as_before(det):
         np.testing.assert_allclose(centre, old_centre, atol=1e-5)  # the old mean was float32
         np.testing.assert_allclose(scale, old_scale, rtol=1e-5)
         old = ((pts - old_centre) / old_scale).astype(np.float32)
-        np.testing.assert_allclose(det_mod.normalize_cloud(pts), old, atol=1e-5)
+        np.testing.assert_allclose(normalize_cloud(pts), old, atol=1e-5)
     # and the scores of a clean cloud equal the network's output on the old normalisation
     pts = _mug(2048)
     old = ((pts - pts.mean(0)) / np.sqrt(((pts - pts.mean(0)) ** 2).sum(1)).max()).astype(np.float32)

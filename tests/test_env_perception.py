@@ -97,7 +97,7 @@ def test_a_view_with_too_few_object_pixels_is_empty():
     """Fewer object pixels than the detector's minimum give an empty view, not a detector error."""
     import numpy as np
 
-    from openad_gym.envs.affordance_view import MIN_VIEW_PIXELS, AffordancePerceiver
+    from openad_gym.envs.affordance_view import MIN_VIEW_PIXELS, AffordancePerceiver, PerceptionFrame, PerceptionGoal
     from openad_gym.objects.registry import make_object
     from openad_gym.perception.camera import CameraIntrinsics, DepthFrame
 
@@ -107,5 +107,56 @@ def test_a_view_with_too_few_object_pixels_is_empty():
     geom.reshape(-1)[: MIN_VIEW_PIXELS - 1] = 7
     frame = DepthFrame(depth, geom, np.zeros(3), np.eye(3), intr)
     perceiver = AffordancePerceiver("oracle", None, "goal+none", 64)
-    view = perceiver.perceive(frame, [7], make_object("Mug", 0), np.zeros(3), np.eye(3), "grasp", "grasp")
+    view = perceiver.perceive(PerceptionFrame(frame, np.array([7]), np.zeros(3), np.eye(3)),
+                              PerceptionGoal("grasp", "grasp", make_object("Mug", 0)))
     assert not view.visible
+
+
+class _CountingDetector:
+    """Wraps a detector: counts predict() calls and the points each one scored."""
+
+    def __init__(self, detector):
+        self.inner, self.model, self.text_encoder = detector, detector.model, detector.text_encoder
+        self.calls: list[int] = []
+
+    def predict(self, points, labels):
+        self.calls.append(len(points))
+        return self.inner.predict(points, labels)
+
+
+def test_reset_runs_the_detector_once_on_exactly_the_sampled_points(detector):
+    """Rejected draws never reach the detector; the detector scores the one FPS sample."""
+    counting = _CountingDetector(detector)
+    env = gym.make("OpenADTouch-v0", detector=counting, num_points=128, obs_mode="pointcloud")
+    net = detector.model.cfg.npoints
+    for seed in range(4):
+        counting.calls.clear()
+        obs, info = env.reset(seed=seed)
+        view = env.unwrapped.view
+        expected = min(max(128, net), view.num_pixels) if view.num_pixels >= 128 else 128
+        assert counting.calls == [expected]  # one call, on the sampled points
+        assert view.scored and len(view.points) == 128 and obs["points"].shape == (128, 3)
+        assert info["goal_observable"] == view.observable
+    env.close()
+
+
+def test_detector_and_oracle_draw_the_same_episodes(detector):
+    det = gym.make("OpenADTouch-v0", detector=detector, num_points=128)
+    ora = gym.make("OpenADTouch-v0", perception="oracle", num_points=128)
+    for seed in (0, 5, 9):
+        _, i1 = det.reset(seed=seed)
+        _, i2 = ora.reset(seed=seed)
+        assert (i1["category"], i1["goal"], i1["goal_observable"]) == (i2["category"], i2["goal"],
+                                                                       i2["goal_observable"])
+        np.testing.assert_array_equal(det.unwrapped.view.pixel_points, ora.unwrapped.view.pixel_points)
+    det.close()
+    ora.close()
+
+
+def test_oracle_labels_each_pixel_once():
+    """The oracle's scores are the visibility check's ground-truth labels (no second labelling)."""
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256)
+    env.reset(seed=3)
+    view = env.unwrapped.view
+    assert view.oracle and view.pixel_scores is view.truth_scores
+    env.close()

@@ -150,3 +150,46 @@ def test_collision_avoidance_keeps_the_pads_off_the_table(scene, avoid):
         assert lowest >= ik.config.min_distance - 1.5e-3 and ik.n_failures == 0
     else:
         assert lowest < -0.01
+
+
+def test_direct_daqp_qp_is_mink_solve_ik_bit_for_bit():
+    # compute() builds mink's QP in place and calls daqp directly: the velocity must be the one
+    # mink.solve_ik(..., "daqp") gives, exactly, with the tabletop collision rows active or not.
+    import mink
+
+    scene = Scene()
+    ik = scene.make_controller()
+    assert ik._direct is not None
+    rng = np.random.default_rng(3)
+    compared = 0
+    for k in range(120):
+        if k % 40 == 0:
+            ik.set_target(rng.uniform([0.4, -0.3, 0.0], [0.8, 0.3, 0.4]), yaw=float(rng.uniform(-1.5, 1.5)))
+        for direct, limits, dt in ((ik._direct, ik.limits, 0.05), (ik._direct_static, ik._static_limits, 1.0)):
+            try:
+                ref = mink.solve_ik(ik.configuration, ik.tasks, dt, "daqp", damping=ik.config.damping, limits=limits)
+            except mink.NoSolutionFound:
+                ref = None
+            try:
+                got = direct.solve(dt)
+            except mink.NoSolutionFound:
+                got = None
+            assert (ref is None) == (got is None), k
+            if ref is not None:
+                np.testing.assert_array_equal(got, ref, err_msg=f"step {k}")
+                compared += 1
+        scene.step(ik.compute(scene.data))
+    assert compared >= 200
+
+
+def test_other_solver_names_go_through_mink():
+    pytest.importorskip("qpsolvers")
+    import qpsolvers
+
+    if "quadprog" not in qpsolvers.available_solvers and "osqp" not in qpsolvers.available_solvers:
+        pytest.skip("no second QP solver installed")
+    solver = "quadprog" if "quadprog" in qpsolvers.available_solvers else "osqp"
+    ik = Scene().make_controller(IKConfig(solver=solver))
+    assert ik._direct is None
+    ik.set_target([0.6, 0.1, 0.2], yaw=0.2)
+    assert np.all(np.isfinite(ik.compute(None)))

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from openad_gym.perception.sampling import farthest_point_sample, normalize_cloud, sample_indices
+from openad_gym.perception.sampling import (
+    cloud_frame, farthest_point_sample, inlier_mask, normalize_cloud, sample_indices,
+)
 
 
 def _cloud(n=3000, seed=0):
@@ -68,9 +70,34 @@ def test_sample_indices_resamples_with_flag():
 
 def test_normalize_cloud():
     pts = _cloud(200) * 3.0 + np.array([1.0, -2.0, 5.0])
-    out, centre, scale = normalize_cloud(pts)
-    assert np.allclose(out.mean(axis=0), 0.0, atol=1e-12)
-    assert np.linalg.norm(out, axis=1).max() == pytest.approx(1.0)
-    assert np.allclose(out * scale + centre, pts)
-    single, c, s = normalize_cloud(np.ones((1, 3)))
-    assert s == 1.0 and np.allclose(single, 0.0)
+    out = normalize_cloud(pts)
+    centre, scale, inliers = cloud_frame(pts)
+    assert out.dtype == np.float32 and inliers.all()
+    assert np.allclose(out.mean(axis=0), 0.0, atol=1e-6)
+    assert np.linalg.norm(out, axis=1).max() == pytest.approx(1.0, abs=1e-6)
+    assert np.allclose(out.astype(np.float64) * scale + centre, pts, atol=1e-5)
+    with pytest.raises(ValueError, match="no extent"):
+        normalize_cloud(np.ones((1, 3)))
+    with pytest.raises(ValueError, match="empty"):
+        normalize_cloud(np.zeros((0, 3)))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        normalize_cloud(np.zeros((4, 2)))
+    bad = pts.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="1 of 200 points have NaN"):
+        normalize_cloud(bad)
+
+
+def test_normalize_cloud_precision_and_outliers():
+    """float64 is centred before the cast; float32 in float32 (as the training data); outliers
+    move neither the centre nor the scale."""
+    pts = _cloud(500)
+    far = normalize_cloud(pts + 1e6)
+    np.testing.assert_allclose(far, normalize_cloud(pts), atol=1e-5)
+    p32 = pts.astype(np.float32)
+    c = p32 - p32.mean(0, keepdims=True)
+    np.testing.assert_array_equal(normalize_cloud(p32), (c / float(np.sqrt((c ** 2).sum(1)).max())).astype(np.float32))
+    stray = np.vstack([pts, [[50.0, 50.0, 50.0]]])
+    mask = inlier_mask(stray)
+    assert not mask[-1] and mask[:-1].all()
+    np.testing.assert_allclose(normalize_cloud(stray)[:-1], normalize_cloud(pts), atol=1e-6)

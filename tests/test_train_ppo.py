@@ -8,157 +8,152 @@ import torch
 from openad_gym.agents.callbacks import checkpoint_dirs
 from openad_gym.agents.policy_io import read_meta
 from openad_gym.agents.train import TrainSettings, train
-from test_agents_toyenv import TOY_ID, register_toy, write_toy_hyperparams
 
 torch.set_num_threads(1)
 
 
 @pytest.fixture
-def hp(tmp_path):
-    register_toy()
-    d = tmp_path / "hp"
-    d.mkdir()
-    write_toy_hyperparams(d)
-    return d
+def settings(toy_env_id, toy_hp):
+    """``settings(out, **kw)``: the toy env's TrainSettings (seed 3, no progress bar)."""
+    def make(out, **kw):
+        return TrainSettings(env_id=toy_env_id, algo="ppo", seed=3, out=out, hyperparams_dir=toy_hp,
+                             progress_bar=False, **kw)
+    return make
 
 
-def _settings(hp, out, **kw):
-    return TrainSettings(env_id=TOY_ID, algo="ppo", seed=3, out=out, hyperparams_dir=hp,
-                         progress_bar=False, **kw)
-
-
-def test_train_writes_checkpoints_best_final_and_tensorboard(hp, tmp_path):
+def test_train_writes_checkpoints_best_final_and_tensorboard(settings, toy_env_id, tmp_path):
     out = tmp_path / "run"
-    res = train(_settings(hp, out))
+    res = train(settings(out))
     assert res.num_timesteps == 512 and not res.interrupted
     for folder in (out / "final", out / "best"):
         assert (folder / "model.zip").is_file() and (folder / "vecnormalize.pkl").is_file()
     meta = read_meta(out / "final")
-    assert meta["env_id"] == TOY_ID and meta["num_timesteps"] == 512 and meta["seed"] == 3
+    assert meta["env_id"] == toy_env_id and meta["num_timesteps"] == 512 and meta["seed"] == 3
     assert "eval_success_rate" in read_meta(out / "best")
     assert [p.name for p in checkpoint_dirs(out / "checkpoints")][-1] == "step_512"
     assert list((out / "tb").rglob("events.out.tfevents*"))
     run = json.loads((out / "run.json").read_text())
     assert run["num_timesteps"] == 512 and run["wall_s"] > 0
     with pytest.raises(FileExistsError, match="finished run"):
-        train(_settings(hp, out))
+        train(settings(out))
 
 
-def test_resume_continues_the_step_count(hp, tmp_path):
+def test_resume_continues_the_step_count(settings, tmp_path):
     out = tmp_path / "run"
-    train(_settings(hp, out, timesteps=256))
+    train(settings(out, timesteps=256))
     ckpt = checkpoint_dirs(out / "checkpoints")[-1]
     assert ckpt.name == "step_256"
-    res = train(_settings(hp, tmp_path / "run2", timesteps=768, resume=ckpt))
+    res = train(settings(tmp_path / "run2", timesteps=768, resume=ckpt))
     assert res.num_timesteps == 768
     assert read_meta(tmp_path / "run2" / "final")["num_timesteps"] == 768
     # resuming a run folder picks its newest checkpoint
-    res = train(_settings(hp, tmp_path / "run3", timesteps=1024, resume=tmp_path / "run2"))
+    res = train(settings(tmp_path / "run3", timesteps=1024, resume=tmp_path / "run2"))
     assert res.num_timesteps == 1024
 
 
-def test_bad_env_algo_and_resume_path(hp, tmp_path):
+def test_bad_env_algo_and_resume_path(settings, toy_env_id, toy_hp, tmp_path):
     with pytest.raises(ValueError, match="unknown env id 'Nope-v0'"):
-        train(TrainSettings(env_id="Nope-v0", hyperparams_dir=hp, out=tmp_path / "x"))
+        train(TrainSettings(env_id="Nope-v0", hyperparams_dir=toy_hp, out=tmp_path / "x"))
     with pytest.raises(ValueError, match="unknown algo 'a2c'"):
-        train(TrainSettings(env_id=TOY_ID, algo="a2c", hyperparams_dir=hp, out=tmp_path / "x"))
+        train(TrainSettings(env_id=toy_env_id, algo="a2c", hyperparams_dir=toy_hp, out=tmp_path / "x"))
     with pytest.raises(FileNotFoundError, match="missing_ckpt"):
-        train(_settings(hp, tmp_path / "x", resume=tmp_path / "missing_ckpt"))
+        train(settings(tmp_path / "x", resume=tmp_path / "missing_ckpt"))
 
 
-def test_cli_reports_bad_env_kwargs_and_env(capsys):
+def test_cli_reports_bad_env_kwargs_and_env(toy_env_id, capsys):
     from openad_gym.cli import main
 
     assert main(["train", "--env", "Nope-v0"]) == 2
     assert "unknown env id 'Nope-v0'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        main(["train", "--env", TOY_ID, "--env-kwargs", "{bad"])
+        main(["train", "--env", toy_env_id, "--env-kwargs", "{bad"])
     assert "not valid JSON" in capsys.readouterr().err
 
 
-def test_interrupted_run_saves_a_checkpoint_and_resumes_to_the_total(hp, tmp_path):
+def test_interrupted_run_saves_a_checkpoint_and_resumes_to_the_total(settings, tmp_path):
     out = tmp_path / "run"
-    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 150}))
+    res = train(settings(out, env_kwargs={"interrupt_at": 150}))
     assert res.interrupted and not (out / "final").exists()
     ckpt = checkpoint_dirs(out / "checkpoints")[-1]
     steps = read_meta(ckpt)["num_timesteps"]
     # one rollout of 2 x 128 done and trained on; the second, cut off at ~298 steps, is dropped
     assert steps == res.num_timesteps == 256 and ckpt.name == "step_256"
-    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
+    res = train(settings(out, env_kwargs={"interrupt_at": 0}, resume=out))
     assert not res.interrupted and res.num_timesteps == 512
     assert read_meta(out / "final")["num_timesteps"] == res.num_timesteps
 
 
-def test_ship_copies_the_policy_with_a_card(hp, tmp_path):
+def test_ship_copies_the_policy_with_a_card(settings, toy_env_id, tmp_path):
     from openad_gym.agents.evaluate import EvalSettings, evaluate
     from openad_gym.agents.ship import overall_rows, ship_policy
 
     out = tmp_path / "run"
-    train(_settings(hp, out, timesteps=256))
-    evaluate(EvalSettings(env_id=TOY_ID, policy=str(out / "final"), episodes=4, out=tmp_path / "ev",
+    train(settings(out, timesteps=256))
+    evaluate(EvalSettings(env_id=toy_env_id, policy=str(out / "final"), episodes=4, out=tmp_path / "ev",
                           progress_bar=False))
     rows = overall_rows(tmp_path / "ev" / "summary.json", "train", "openad-gym evaluate ...")
-    dest = ship_policy(out / "final", TOY_ID, out, rows, dest=tmp_path / "shipped" / TOY_ID)
+    dest = ship_policy(out / "final", toy_env_id, out, rows, dest=tmp_path / "shipped" / toy_env_id)
     card = (dest / "card.md").read_text()
     assert "| seed | 3 |" in card and "| train | detector | 4 |" in card
     assert read_meta(dest)["card"]["scores"][0]["n"] == 4
     assert (dest / "model.zip").is_file() and (dest / "vecnormalize.pkl").is_file()
 
 
-def test_env_errors_during_training_and_evaluation_do_not_stop_the_run(hp, tmp_path):
+def test_env_errors_during_training_and_evaluation_do_not_stop_the_run(settings, tmp_path):
     # the toy env raises a RuntimeError at its 30th step: an episode is cut short in training,
     # and the eval env's episodes still count (Monitor sees the truncation)
-    res = train(_settings(hp, tmp_path / "run", env_kwargs={"crash_at": 30}))
+    res = train(settings(tmp_path / "run", env_kwargs={"crash_at": 30}))
     assert res.num_timesteps == 512 and (tmp_path / "run" / "final" / "model.zip").is_file()
 
 
 @pytest.mark.parametrize("budget", [600, 512])
-def test_resumed_run_ends_at_the_same_step_count_as_an_uninterrupted_one(hp, tmp_path, budget):
+def test_resumed_run_ends_at_the_same_step_count_as_an_uninterrupted_one(settings, tmp_path, budget):
     # 600 is not a multiple of the 256-step rollout: SB3 stops after the rollout that crosses it
-    straight = train(_settings(hp, tmp_path / "straight", timesteps=budget))
+    straight = train(settings(tmp_path / "straight", timesteps=budget))
     assert straight.num_timesteps == 768 if budget == 600 else 512
     out = tmp_path / "cut"
-    cut = train(_settings(hp, out, timesteps=budget, env_kwargs={"interrupt_at": 150}))
+    cut = train(settings(out, timesteps=budget, env_kwargs={"interrupt_at": 150}))
     assert cut.interrupted and cut.num_timesteps == 256  # the last completed update, not ~298
     assert json.loads((out / "run.json").read_text())["num_timesteps"] == 256
     # without --timesteps a resume trains to the checkpoint's own budget
-    res = train(_settings(hp, out, env_kwargs={"interrupt_at": 0}, resume=out))
+    res = train(settings(out, env_kwargs={"interrupt_at": 0}, resume=out))
     assert res.num_timesteps == straight.num_timesteps
     assert read_meta(out / "final")["num_timesteps"] == straight.num_timesteps
     # and with the budget given again, from a periodic checkpoint, the same
-    res = train(_settings(hp, tmp_path / "again", timesteps=budget, env_kwargs={"interrupt_at": 0},
+    res = train(settings(tmp_path / "again", timesteps=budget, env_kwargs={"interrupt_at": 0},
                           resume=tmp_path / "straight" / "checkpoints" / "step_256"))
     assert res.num_timesteps == straight.num_timesteps
 
 
-def test_periodic_checkpoints_are_taken_between_updates(hp, tmp_path):
+def test_periodic_checkpoints_are_taken_between_updates(settings, tmp_path):
     # checkpoint_freq 100 is due mid-rollout; the checkpoint waits for the update to finish
     out = tmp_path / "run"
-    train(_settings(hp, out, checkpoint_freq=100))
+    train(settings(out, checkpoint_freq=100))
     assert [p.name for p in checkpoint_dirs(out / "checkpoints")] == ["step_256", "step_512"]
 
 
-def test_resume_with_a_budget_below_the_steps_done_is_refused(hp, tmp_path):
-    train(_settings(hp, tmp_path / "run", timesteps=256))
+def test_resume_with_a_budget_below_the_steps_done_is_refused(settings, tmp_path):
+    train(settings(tmp_path / "run", timesteps=256))
     ckpt = checkpoint_dirs(tmp_path / "run" / "checkpoints")[-1]
     new = tmp_path / "resumed"
     with pytest.raises(ValueError, match=r"already trained 256 steps, more than the budget of 100.*256 or more"):
-        train(_settings(hp, new, timesteps=100, resume=ckpt))
+        train(settings(new, timesteps=100, resume=ckpt))
     assert not new.exists()
     before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*"))
     with pytest.raises(ValueError, match="more than the budget of 100"):
-        train(_settings(hp, None, timesteps=100, resume=tmp_path / "run"))
+        train(settings(None, timesteps=100, resume=tmp_path / "run"))
     assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*")) == before
 
 
-def test_sigint_stops_the_cli_with_exit_code_130_and_a_resumable_checkpoint(hp, tmp_path, capsys):
+def test_sigint_stops_the_cli_with_exit_code_130_and_a_resumable_checkpoint(toy_env_id, toy_hp, tmp_path,
+                                                                             capsys):
     import signal
 
     from openad_gym.cli import main
 
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # a real Ctrl-C below
     out = tmp_path / "run"
-    args = ["train", "--env", TOY_ID, "--hyperparams", str(hp), "--out", str(out), "--seed", "3",
+    args = ["train", "--env", toy_env_id, "--hyperparams", str(toy_hp), "--out", str(out), "--seed", "3",
             "--no-progress"]
     assert main(args + ["--env-kwargs", '{"sigint_at": 150}']) == 130
     captured = capsys.readouterr()

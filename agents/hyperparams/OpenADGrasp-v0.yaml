@@ -1,5 +1,5 @@
-# PPO / SAC settings for OpenADGrasp-v0 (design.md section 7: grasp-and-lift needs a longer
-# horizon, staged dense rewards and, to stay learnable on 2 CPU cores, a grasp primitive).
+# PPO / SAC settings for OpenADGrasp-v0. Grasp-and-lift needs a longer horizon, staged dense
+# rewards and, to stay learnable on 2 CPU cores, a grasp primitive.
 # PPO uses the grasp primitive (envs/grasp.py): it learns where to put the open gripper, at
 # which yaw, and when to grasp; closing, lifting and holding are scripted.
 ppo:

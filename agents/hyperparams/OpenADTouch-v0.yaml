@@ -1,4 +1,4 @@
-# PPO / SAC settings for OpenADTouch-v0 (rl-baselines3-zoo style; design.md section 7).
+# PPO / SAC settings for OpenADTouch-v0 (rl-baselines3-zoo style).
 # Keys other than the run keys (policy, n_envs, n_timesteps, normalize, env_kwargs, eval_freq,
 # eval_episodes, checkpoint_freq, vec_env) go to the SB3 algorithm as they are.
 ppo:

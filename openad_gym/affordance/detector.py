@@ -5,11 +5,13 @@
 
 Points may be in any frame and at any scale and count: each cloud is centred on its mean and
 scaled into the unit sphere (as OpenAD's loader does; before any cast to float32, so a float64
-cloud far from the origin keeps its detail), reduced to the model's point count by deterministic farthest point sampling
-(or tiled up when smaller), scored, and the scores are copied back to every input point from its
-nearest sampled point. Stray points far from the object (:func:`inlier_mask`) are left out of the
-centre, the scale and the network's input, and get the scores of their nearest sampled point;
-a clean cloud has none, and is normalised exactly as in training.
+cloud far from the origin keeps its detail; the package's one normalisation,
+:func:`~openad_gym.perception.sampling.cloud_frame`), reduced to the model's point count by
+deterministic farthest point sampling (or tiled up when smaller), scored, and the scores are
+copied back to every input point from its nearest sampled point. Stray points far from the
+object (:func:`~openad_gym.perception.sampling.inlier_mask`) are left out of the centre, the
+scale and the network's input, and get the scores of their nearest sampled point; a clean cloud
+has none, and is normalised exactly as in training.
 
 Labels are a list of phrases, or one str for one phrase (``"grasp"`` means ``["grasp"]``; a str
 with a comma is an error, see :func:`~openad_gym.affordance.text.check_phrases`).
@@ -34,6 +36,7 @@ from openad_gym.affordance.checkpoint import model_from_checkpoint, read_checkpo
 from openad_gym.affordance.model import OpenADModel
 from openad_gym.affordance.pointops import farthest_point_sample
 from openad_gym.affordance.text import LRUCache, TextEncoder, check_phrases, shared_text_encoder
+from openad_gym.perception.sampling import cloud_frame
 from openad_gym.vocabulary import TRAIN_LABELS
 
 MIN_POINTS = 16
@@ -62,10 +65,6 @@ def default_checkpoint_path() -> Path:
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
-OUTLIER_PERCENTILE = 95.0
-OUTLIER_FACTOR = 3.0
-"""A point is an outlier when its distance from the cloud's median exceeds ``OUTLIER_FACTOR`` times
-the ``OUTLIER_PERCENTILE``-th percentile of those distances (clean object clouds stay below 1.8)."""
 LABEL_CACHE_SIZE = 1024
 """Label lists whose embeddings a detector keeps (least recently used dropped first)."""
 
@@ -110,44 +109,6 @@ def check_points(points: np.ndarray, name: str = "points") -> np.ndarray:
     their detail; this returns float32 for callers that want the checked array.)
     """
     return _checked(points, name).astype(np.float32)
-
-
-def inlier_mask(points: np.ndarray) -> np.ndarray:
-    """(N,) bool, False for outliers: points farther from the cloud's (per-axis) median than
-    ``OUTLIER_FACTOR`` x the 95th percentile of the distances. All True for clean clouds."""
-    pts = np.asarray(points, dtype=np.float64)
-    dist = np.sqrt(((pts - np.median(pts, 0)) ** 2).sum(1))
-    ref = float(np.percentile(dist, OUTLIER_PERCENTILE))
-    if ref <= 0:  # most points coincide: no spread to judge outliers by
-        return np.ones(len(pts), dtype=bool)
-    return dist <= OUTLIER_FACTOR * ref
-
-
-def cloud_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    """``(centre, scale, inliers)`` the detector normalises a cloud with, in the cloud's own
-    precision (float32 stays float32, as in training; anything else is float64).
-
-    ``centre`` is the mean of the inliers and ``scale`` the largest inlier distance from it;
-    for a clean cloud (every point an inlier) that is the mean and the farthest point, as in
-    OpenAD's loader and training. Outliers (see :func:`inlier_mask`) do not move either.
-    """
-    pts = np.asarray(points)
-    if pts.dtype != np.float32:
-        pts = pts.astype(np.float64)
-    inliers = inlier_mask(pts)
-    core = pts[inliers]
-    centre = core.mean(0)
-    scale = float(np.sqrt(((core - centre) ** 2).sum(1)).max())
-    if not scale > 0:
-        raise ValueError("all points coincide; the cloud has no extent")
-    return centre, scale, inliers
-
-
-def normalize_cloud(points: np.ndarray) -> np.ndarray:
-    """Float32 ``(points - centre) / scale`` with :func:`cloud_frame`'s centre and scale: the
-    inliers fill the unit sphere (outliers land outside it). Centred before the cast."""
-    centre, scale, _ = cloud_frame(points)
-    return ((np.asarray(points, dtype=centre.dtype) - centre) / scale).astype(np.float32)
 
 
 def resample(points: np.ndarray, n: int) -> np.ndarray:
@@ -281,7 +242,8 @@ class AffordanceDetector:
         points within the float32 range; an empty batch (``[]`` or B = 0) is a ValueError.
         ``labels``: a list of phrases, or one str for one phrase (``"grasp"`` is ``["grasp"]``; a
         str with a comma is a ValueError); a list is taken as is.
-        Outliers (see :func:`inlier_mask`) get the scores of their nearest sampled inlier.
+        Outliers (see :func:`~openad_gym.perception.sampling.inlier_mask`) get the scores of
+        their nearest sampled inlier.
         """
         labels = check_phrases(labels)
         batch_size = check_batch_size(batch_size)

@@ -1,7 +1,8 @@
 """Segmentation metrics: OpenAD's mIoU / Acc / mAcc and 3D AffordanceNet's soft-label scores.
 
-OpenAD (design.md section 3): each point is predicted the argmax over the label set; correct
-counts, ground-truth counts and union counts are summed over every point of the whole split;
+OpenAD (Nguyen et al. 2023, as its released evaluation code): each point is predicted the argmax
+over the label set; correct counts, ground-truth counts and union counts are summed over every
+point of the whole split;
 mIoU is the mean over *all* classes (``none`` included, absent classes scoring 0) of
 I_c / (U_c + 1e-6); Acc is overall point accuracy; mAcc the mean over all classes of
 I_c / (n_c + 1e-6).

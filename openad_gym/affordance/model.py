@@ -13,7 +13,7 @@
 
 Temperature: ``raw`` (default) multiplies the cosines by a learnable scalar initialised at
 ln(1/0.07) = 2.66, as the OpenAD release does; ``exp`` multiplies by exp of it (the paper's
-1/tau, CLIP-style, 14.3 at start). Our CPU probe (design.md section 8) scored 0.55 synonym mIoU
+1/tau, CLIP-style, 14.3 at start). Our CPU probe (a short toy-data run) scored 0.55 synonym mIoU
 with ``raw`` and 0.40-0.46 with ``exp`` at equal closed-set score: the flatter start keeps
 unseen phrases from being pushed hard towards the nearest seen label, so ``raw`` is the default.
 """

@@ -94,7 +94,7 @@ class PointNet2Config:
 
 
 RELEASE_MSG = PointNet2Config()
-"""OpenAD's released PointNet++ MSG configuration (design.md section 4)."""
+"""OpenAD's released PointNet++ MSG configuration (its ``pn2`` backbone, about 1.78 M parameters with the CLIP head)."""
 
 FAST_SSG = PointNet2Config(
     npoints=(512, 128), radii=(None, None), nsamples=([32], [32]),

@@ -85,9 +85,9 @@ def run_table(base: TrainConfig, variants: list[str], split: str = "test", progr
     md = "\n".join([
         f"# Open-vocabulary comparison: {base.task}, {split} split of {base.data}",
         "",
-        "mIoU / Acc / mAcc in percent, OpenAD's definitions (design.md section 3). Open = OpenAD's synonym",
-        "list in place of the training labels. Rot-z = closed-set mIoU with each test cloud rotated at",
-        "random about the vertical axis.",
+        "mIoU / Acc / mAcc in percent, OpenAD's definitions. Open = OpenAD's synonym list in place",
+        "of the training labels. Rot-z = closed-set mIoU with each test cloud rotated at random",
+        "about the vertical axis.",
         "",
         "| method | backbone | text | closed mIoU | closed Acc | closed mAcc | open mIoU | open Acc | open mAcc "
         "| rot-z mIoU | epochs | train min |",

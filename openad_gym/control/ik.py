@@ -7,15 +7,28 @@ tabletop) constraints, and returns the integrated joint positions as servo targe
 keeps its own commanded configuration and re-syncs it to the measured one when the arm lags far
 behind (e.g. blocked by a contact). A QP without a solution never raises into the step loop: the
 last safe target is kept and ``n_failures`` / ``last_failed`` report it.
+
+The QP is mink's (``mink.build_ik``: the tasks' weighted residuals and the limits' inequalities,
+stacked in the same order) but it is assembled in preallocated buffers and handed to
+``daqp.solve`` directly (:class:`_DirectIK`), skipping qpsolvers' ``Problem`` / ``solve_problem``
+wrappers and recomputing only the configuration-dependent rows of the joint and velocity limits:
+the same matrices reach DAQP, so the solution is the one ``mink.solve_ik(..., "daqp")`` gives,
+bit for bit (``tests/test_ik.py`` checks it). Any other solver name goes through ``mink.solve_ik``.
 """
 
 from __future__ import annotations
 
+from ctypes import c_int
 from dataclasses import dataclass, field
 
 import mink
 import mujoco
 import numpy as np
+
+try:
+    import daqp
+except ImportError:  # pragma: no cover - daqp comes with the package's dependencies
+    daqp = None
 
 from openad_gym.control.robot import (
     ARM_JOINTS,
@@ -103,6 +116,101 @@ class IKResult:
     orientation_error: float
 
 
+class _DirectIK:
+    """``mink.solve_ik(configuration, tasks, dt, "daqp", damping, limits=limits)`` without the wrappers.
+
+    Builds exactly the arrays mink builds (``_compute_qp_objective``: stacked weighted residuals,
+    ``H = W.T @ W`` plus the damping diagonal, ``c = -(e @ W)``; ``_compute_qp_inequalities``: each
+    limit's ``G, h`` stacked in list order) and calls ``daqp.solve`` with the arguments qpsolvers'
+    DAQP wrapper passes, so the velocity is identical. ``ConfigurationLimit`` (hinge/slide joints
+    only) and ``VelocityLimit`` rows are constant, written once; only their ``h`` entries are
+    recomputed each call, with mink's arithmetic. mink's ``check_limits`` call is skipped (with
+    ``safety_break=False`` it only logs at debug level).
+    """
+
+    def __init__(self, configuration: mink.Configuration, tasks: list, limits: list, damping: float) -> None:
+        self.configuration = configuration
+        self.tasks = list(tasks)
+        self.damping = float(damping)
+        model = configuration.model
+        nv = model.nv
+        self._nv = nv
+        self._limits = list(limits)
+        # Limit blocks: ("conf", limit, row0), ("vel", limit, row0), ("gen", limit, row0, rows).
+        blocks, rows = [], 0
+        for limit in limits:
+            if type(limit) is mink.ConfigurationLimit and _plain_joints(model) and len(limit._ball_qposadr) == 0:
+                if limit.projection_matrix is None:
+                    continue
+                blocks.append(("conf", limit, rows, len(limit.indices)))
+                rows += 2 * len(limit.indices)
+            elif type(limit) is mink.VelocityLimit:
+                if limit.projection_matrix is None:
+                    continue
+                blocks.append(("vel", limit, rows, len(limit.indices)))
+                rows += 2 * len(limit.indices)
+            else:
+                con = limit.compute_qp_inequalities(configuration, 1.0)
+                if con.inactive:
+                    raise ValueError(f"{type(limit).__name__} may be inactive; use mink.solve_ik")
+                blocks.append(("gen", limit, rows, con.G.shape[0]))
+                rows += con.G.shape[0]
+        self._blocks = blocks
+        self._G = np.zeros((rows, nv))
+        self._h = np.zeros(rows)
+        for kind, limit, r0, n in blocks:
+            if kind in ("conf", "vel"):
+                self._G[r0:r0 + n] = limit.projection_matrix
+                self._G[r0 + n:r0 + 2 * n] = -limit.projection_matrix
+        self._blower = np.full(rows, -1e30)
+        self._sense = np.zeros(rows, dtype=c_int)
+        self._vel_dt: float | None = None
+
+    def solve(self, dt: float) -> np.ndarray:
+        """Velocity in tangent space (``delta_q / dt``); raises ``mink.NoSolutionFound``."""
+        conf = self.configuration
+        # Objective (mink.solve_ik._compute_qp_objective, same operations in the same order).
+        jacobians, errors, mu_total = [], [], 0.0
+        for task in self.tasks:
+            residual = task.compute_qp_residual(conf)
+            if residual is None:  # a task with a dense Hessian: mink's general path
+                return mink.solve_ik(conf, self.tasks, dt, "daqp", damping=self.damping, limits=self._limits)
+            weighted_jacobian, weighted_error, mu = residual
+            jacobians.append(weighted_jacobian)
+            errors.append(weighted_error)
+            mu_total += mu
+        W = np.vstack(jacobians)
+        H = W.T @ W
+        c = -(np.concatenate(errors) @ W)
+        H.flat[:: self._nv + 1] += self.damping + mu_total
+        # Inequalities (mink's limits' compute_qp_inequalities, stacked in list order).
+        G, h = self._G, self._h
+        q = conf.data.qpos
+        for kind, limit, r0, n in self._blocks:
+            if kind == "conf":
+                idx = limit.indices
+                h[r0:r0 + n] = limit.gain * (limit.upper - q)[idx]
+                h[r0 + n:r0 + 2 * n] = limit.gain * (q - limit.lower)[idx]
+            elif kind == "vel":
+                if self._vel_dt != dt:
+                    h[r0:r0 + n] = dt * limit.limit
+                    h[r0 + n:r0 + 2 * n] = dt * limit.limit
+            else:
+                con = limit.compute_qp_inequalities(conf, dt)
+                G[r0:r0 + n] = con.G
+                h[r0:r0 + n] = con.h
+        self._vel_dt = dt
+        x, _, exitflag, _ = daqp.solve(H, c, G, h, self._blower, self._sense, primal_start=None)
+        if exitflag <= 0:
+            raise mink.NoSolutionFound("daqp")
+        return x / dt
+
+
+def _plain_joints(model: mujoco.MjModel) -> bool:
+    """Only hinge and slide joints (qpos and qvel coincide, mj_differentiatePos is a difference)."""
+    return bool(np.all((model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) | (model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)))
+
+
 class IKController:
     """mink differential IK on the arm-only kinematic model (seven dofs, see ``envs.scene.ik_spec``)."""
 
@@ -140,6 +248,10 @@ class IKController:
                 collision_detection_distance=cfg.detection_distance,
             ))
         self._static_limits: list[mink.Limit] = [mink.ConfigurationLimit(model)]
+        self._direct = self._direct_static = None
+        if cfg.solver == "daqp" and daqp is not None:
+            self._direct = _DirectIK(self.configuration, self.tasks, self.limits, cfg.damping)
+            self._direct_static = _DirectIK(self.configuration, self.tasks, self._static_limits, cfg.damping)
         self.ws_lo = np.asarray(cfg.workspace_lo, dtype=float)
         self.ws_hi = np.asarray(cfg.workspace_hi, dtype=float)
         self.n_failures = 0
@@ -225,10 +337,9 @@ class IKController:
         dt = cfg.dt / cfg.iterations
         self.last_failed = False
         for _ in range(cfg.iterations):
-            safe = self.configuration.q.copy()
+            safe = self.configuration.q
             try:
-                vel = mink.solve_ik(self.configuration, self.tasks, dt, cfg.solver, damping=cfg.damping,
-                                    limits=self.limits)
+                vel = self._solve(self._direct, self.limits, dt)
             except mink.NoSolutionFound:
                 vel = None
             if vel is None or not np.all(np.isfinite(vel)):
@@ -261,8 +372,7 @@ class IKController:
         pe, re = self.errors()
         while it < max_iterations and not (converged := pe <= pos_tol and re <= rot_tol):
             try:
-                vel = mink.solve_ik(self.configuration, self.tasks, 1.0, self.config.solver,
-                                    damping=self.config.damping, limits=self._static_limits)
+                vel = self._solve(self._direct_static, self._static_limits, 1.0)
             except mink.NoSolutionFound:
                 break
             self.configuration.integrate_inplace(vel, 1.0)
@@ -272,6 +382,12 @@ class IKController:
         result = IKResult(self.configuration.q.copy(), converged, it, pe, re)
         self.configuration.update(saved)
         return result
+
+    def _solve(self, direct: _DirectIK | None, limits: list, dt: float) -> np.ndarray:
+        if direct is not None:
+            return direct.solve(dt)
+        return mink.solve_ik(self.configuration, self.tasks, dt, self.config.solver, damping=self.config.damping,
+                             limits=limits)
 
     @staticmethod
     def _checked_q(q: np.ndarray, where: str) -> np.ndarray:

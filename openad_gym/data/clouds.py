@@ -23,6 +23,7 @@ from openad_gym.objects.base import ObjectInstance, hard_from_soft
 from openad_gym.perception.camera import RayCastDepthCamera
 from openad_gym.perception.pointcloud import frame_points
 from openad_gym.perception.sampling import sample_indices
+from openad_gym.transforms import look_at_quat
 
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -109,21 +110,6 @@ def object_view_model(obj: ObjectInstance, fovy: float = 45.0) -> mujoco.MjModel
         )
     spec.worldbody.add_camera(name="view", pos=[0.0, 0.0, 1.0], fovy=float(fovy))
     return spec.compile()
-
-
-def look_at_quat(cam_pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """MuJoCo camera quaternion (w, x, y, z) looking from ``cam_pos`` at ``target``, world z up."""
-    back = np.asarray(cam_pos, float) - np.asarray(target, float)
-    back /= np.linalg.norm(back)
-    right = np.cross([0.0, 0.0, 1.0], back)
-    if np.linalg.norm(right) < 1e-9:  # looking straight down or up
-        right = np.array([1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(back, right)
-    mat = np.column_stack([right, up, back])
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, mat.ravel())
-    return quat
 
 
 def random_viewpoints(

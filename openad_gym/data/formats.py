@@ -171,10 +171,14 @@ def _clouds_of(rec: dict, partial: bool, path: Path, i: int) -> list[tuple[str |
     return [(None, _need(rec, "full_shape", path, where), f"{where}['full_shape']")]
 
 
-def _finish(coords: np.ndarray, normalize: bool) -> np.ndarray:
+def _finish(coords: np.ndarray, normalize: bool, path: Path, where: str) -> np.ndarray:
+    """``coords`` as stored, or normalised into the unit sphere as the detector normalises its input."""
     if not normalize:
         return coords
-    return normalize_cloud(coords)[0].astype(np.float32)
+    try:
+        return normalize_cloud(coords)
+    except ValueError as err:
+        raise ValueError(f"{path}: {where}['coordinate'] cannot be normalised ({err})") from None
 
 
 def read_affordancenet(path: str | Path, partial: bool = False, normalize: bool = True) -> list[CloudSample]:
@@ -225,7 +229,7 @@ def _parse_affordancenet(records: list, path: Path, partial: bool, normalize: bo
                 if col.shape[0] != len(coords):
                     raise ValueError(f"{path}: {where}['label'][{name!r}] has {col.shape[0]} values for {len(coords)} points")
                 soft[:, AFFORDANCES.index(name)] = col
-            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize),
+            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize, path, where),
                                    hard_from_soft(soft), soft, TRAIN_LABELS))
     return out
 
@@ -252,7 +256,8 @@ def _parse_openad(records: list, path: Path, partial: bool, normalize: bool) -> 
                                  f"[{labels.min()}, {labels.max()}]")
             if remap is not None:
                 labels = remap[labels]
-            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize), labels, None, label_names))
+            out.append(CloudSample(shape_id, category, view_id, _finish(coords, normalize, path, where),
+                                   labels, None, label_names))
     return out
 
 

@@ -176,11 +176,14 @@ class _DepthCameraBase:
         mat = np.array(data.cam_xmat[self.camera_id], dtype=np.float64).reshape(3, 3)
         return pos, mat
 
-    def _finish(self, depth: np.ndarray, geom: np.ndarray, data: mujoco.MjData) -> DepthFrame:
+    def _valid(self, depth: np.ndarray, geom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Depth float32 (0 where invalid or outside ``depth_range``) and geom ids int32 (-1 there)."""
         lo, hi = self.depth_range
         bad = ~np.isfinite(depth) | (depth <= lo) | (depth > hi)
-        depth = np.where(bad, 0.0, depth).astype(np.float32)
-        geom = np.where(bad, -1, geom).astype(np.int32)
+        return np.where(bad, 0.0, depth).astype(np.float32), np.where(bad, -1, geom).astype(np.int32)
+
+    def _finish(self, depth: np.ndarray, geom: np.ndarray, data: mujoco.MjData) -> DepthFrame:
+        depth, geom = self._valid(depth, geom)
         pos, mat = self.pose(data)
         return DepthFrame(depth, geom, pos, mat, self.intrinsics)
 
@@ -193,6 +196,16 @@ class RayCastDepthCamera(_DepthCameraBase):
 
     Sees the same geoms a default render shows (geom groups 0-2, geoms with alpha > 0); the hit
     geom ids give the per-pixel segmentation. ``bodyexclude`` skips one body's geoms (-1: none).
+
+    ``static_cache`` (default on) re-casts only the rays that can hit a moving geom. A ray whose
+    pixel lies outside the image-space bounding box of every geom that is not welded to the world
+    (each geom's oriented box from its type and size; one box per body of many geoms) can only hit static
+    geoms, so its ``mj_multiRay`` answer is the one it had the last time it was cast: those
+    answers are kept per pixel and reused while the camera pose and the static geoms (poses,
+    sizes, types, groups, colours) stay exactly as they were; any change, a moving plane or height
+    field, or a box reaching behind the camera casts every ray again. The image is the one a full
+    cast gives, bit for bit (``mj_multiRay`` answers each ray on its own; ``tests/test_camera.py``
+    compares the two along random episodes).
     """
 
     backend = "raycast"
@@ -207,6 +220,7 @@ class RayCastDepthCamera(_DepthCameraBase):
         bodyexclude: int = -1,
         geomgroup: np.ndarray | None = None,
         normals: bool = False,
+        static_cache: bool = True,
     ) -> None:
         super().__init__(model, camera, width, height, depth_range)
         self.normals = normals
@@ -220,24 +234,193 @@ class RayCastDepthCamera(_DepthCameraBase):
         self._geom = np.zeros(n, dtype=np.int32)
         self._dist = np.zeros(n, dtype=np.float64)
         self._normal = np.zeros(3 * n, dtype=np.float64) if normals else None
+        self.static_cache = bool(static_cache)
+        self.last_cast = n
+        """How many rays the latest :meth:`capture` cast (the rest came from the static cache)."""
+        if self.static_cache:
+            self._init_cache(model)
+
+    # Static-background cache ----------------------------------------------------------------------
+    def _init_cache(self, model: mujoco.MjModel) -> None:
+        body = model.geom_bodyid
+        static = model.body_weldid[body] == 0
+        self._static_geoms = np.flatnonzero(static)
+        self._moving_geoms = np.flatnonzero(~static)
+        self._moving_bodies = np.unique(body[self._moving_geoms])
+        self._key: tuple | None = None  # what the cached answers depend on
+        self._box_key: tuple | None = None  # what the moving bodies' boxes depend on
+        self._known = np.zeros(self._dist.shape[0], dtype=bool)
+        self._c_depth = np.zeros(self._dist.shape[0], dtype=np.float32)  # kept answers, as captured
+        self._c_geom = np.full(self._dist.shape[0], -1, dtype=np.int32)
+        self._c_normal = np.zeros((self._dist.shape[0], 3)) if self._normal is not None else None
+        self._vec_all: np.ndarray | None = None
+        k = self.intrinsics
+        self._flip_y = np.array([1.0, -1.0])
+        self._sign4 = np.array([1.0, 1.0, -1.0, -1.0])
+        self._add4 = np.array([0.0, 0.0, 1.0, 1.0])
+        self._f4 = np.array([k.fx, k.fy, k.fx, k.fy]) * self._sign4
+        self._c4 = np.array([k.cx - 1.0, k.cy - 1.0, k.cx, k.cy]) * self._sign4
+        self._wh4 = np.array([k.width, k.height, k.width, k.height])
+
+    def _cache_key(self, data: mujoco.MjData, pos: np.ndarray, mat: np.ndarray) -> tuple:
+        m, g = self.model, self._static_geoms
+        return (pos.tobytes(), mat.tobytes(), data.geom_xpos[g].tobytes(), data.geom_xmat[g].tobytes(),
+                m.geom_size[g].tobytes(), m.geom_type[g].tobytes(), m.geom_group[g].tobytes(),
+                m.geom_rgba[g].tobytes(), m.geom_matid[g].tobytes(), m.geom_dataid[g].tobytes(),
+                m.mat_rgba.tobytes(), self.geomgroup.tobytes(), self.bodyexclude)
+
+    MERGE_GEOMS = 4
+    """A moving body with more geoms than this gets one box (in its frame) around them all;
+    otherwise each geom keeps its own oriented box."""
+
+    def _body_boxes(self) -> None:
+        """Oriented boxes (body, rotation in the body frame, centre, half extents) holding every
+        moving geom; recomputed when a moving geom's type, size or placement in its body changes."""
+        m, g = self.model, self._moving_geoms
+        key = (m.geom_type.tobytes(), m.geom_size.tobytes(), m.geom_pos.tobytes(), m.geom_quat.tobytes(),
+               m.geom_aabb.tobytes())
+        if key == self._box_key:
+            return
+        self._box_key = key
+        G = mujoco.mjtGeom
+        self._unbounded = False
+        per_body: dict[int, list] = {}
+        rot = np.zeros(9)
+        for gid in g.tolist():
+            t, size = m.geom_type[gid], m.geom_size[gid]
+            r = size[0]
+            centre = np.zeros(3)
+            if t in (G.mjGEOM_BOX, G.mjGEOM_ELLIPSOID):
+                half = size.copy()
+            elif t == G.mjGEOM_SPHERE:
+                half = np.array([r, r, r])
+            elif t == G.mjGEOM_CAPSULE:
+                half = np.array([r, r, size[1] + r])
+            elif t == G.mjGEOM_CYLINDER:
+                half = np.array([r, r, size[1]])
+            elif t in (G.mjGEOM_PLANE, G.mjGEOM_HFIELD):
+                self._unbounded = True
+                continue
+            else:  # meshes, SDFs: the compiled local box
+                centre, half = m.geom_aabb[gid, :3].copy(), m.geom_aabb[gid, 3:].copy()
+            mujoco.mju_quat2Mat(rot, m.geom_quat[gid])
+            R = rot.reshape(3, 3).copy()
+            per_body.setdefault(int(m.geom_bodyid[gid]), []).append((gid, R, centre, half))
+        geoms, bodies, centres, halves = [], [], [], []  # per-geom boxes first (geom frames), then bodies'
+        for body, boxes in per_body.items():
+            if len(boxes) > self.MERGE_GEOMS:  # one box around them all, in the frame of the first
+                g0, R0 = boxes[0][0], boxes[0][1]
+                ends = [(R0.T @ (m.geom_pos[gid] + R @ c - m.geom_pos[g0]), np.abs(R0.T @ R) @ e)
+                        for gid, R, c, e in boxes]
+                lo = np.min([c - e for c, e in ends], axis=0)
+                hi = np.max([c + e for c, e in ends], axis=0)
+                geoms.append((g0, 0.5 * (lo + hi), 0.5 * (hi - lo)))
+            else:
+                geoms.extend((gid, c, e) for gid, _, c, e in boxes)
+        self._box_geoms = np.array([g for g, _, _ in geoms], dtype=int)
+        self._box_centre = np.array([c for _, c, _ in geoms]).reshape(-1, 3)
+        # conservative: the boxes only decide which rays to cast
+        self._box_half = np.array([e for _, _, e in geoms]).reshape(-1, 3) * (1.0 + 1e-6) + 1e-6
+
+    def _moving_mask(self, data: mujoco.MjData, pos: np.ndarray, mat: np.ndarray) -> np.ndarray | None:
+        """(H*W,) bool: pixels whose ray may hit a moving geom; None when that cannot be bounded."""
+        h, w = self.intrinsics.height, self.intrinsics.width
+        mask = np.zeros((h, w), dtype=bool)
+        if len(self._moving_geoms) == 0:
+            return mask.ravel()
+        self._body_boxes()
+        if self._unbounded:
+            return None
+        if len(self._box_half) == 0:
+            return mask.ravel()
+        g = self._box_geoms
+        R = data.geom_xmat[g].reshape(-1, 3, 3)  # box frames in the world
+        centre_w = data.geom_xpos[g] + np.einsum("bij,bj->bi", R, self._box_centre)
+        c = (centre_w - pos) @ mat  # box centres in the camera frame (mat's columns: camera axes)
+        Rc = np.einsum("ji,bjk->bik", mat, R)  # box axes in the camera frame
+        e = np.einsum("bik,bk->bi", np.abs(Rc), self._box_half)  # camera-frame half extents
+        # depth range along the optical axis (the camera looks along -z)
+        z = -c[:, 2:]
+        z_near, z_far = z - e[:, 2:], z + e[:, 2:]
+        if not np.all(z_near > 1e-6):
+            return None
+        # x and -y (image v grows downward) of the box's low and high corners; x / z over the box has
+        # its extremes at the corners
+        xy = c[:, :2] * self._flip_y
+        ends = np.concatenate([xy - e[:, :2], xy + e[:, :2]], axis=1)  # (B, 4): lo x, lo y, hi x, hi y
+        zs = np.where(ends > 0, np.concatenate([z_far, z_far, z_near, z_near], axis=1),
+                      np.concatenate([z_near, z_near, z_far, z_far], axis=1))
+        # pixel centre j + 0.5 in [lo, hi], with half a pixel to spare: j in [ceil(lo - 1), floor(hi) + 1),
+        # the floor as -ceil(-x)
+        px = np.ceil(self._f4 * (ends / zs) + self._c4) * self._sign4 + self._add4
+        px = np.clip(px, 0, self._wh4).astype(int).tolist()
+        for cc, a, d, bb in px:
+            if a < bb and cc < d:
+                mask[a:bb, cc:d] = True
+        return mask.ravel()
+
+    # Capture --------------------------------------------------------------------------------------
+    def _cast(self, data: mujoco.MjData, pos: np.ndarray, vec: np.ndarray, n: int) -> None:
+        mujoco.mj_multiRay(
+            self.model, data, pos, vec, self.geomgroup, True, self.bodyexclude,
+            self._geom[:n], self._dist[:n], None if self._normal is None else self._normal[:3 * n], n, 1e6,
+        )
+
+    def _answers(self, dist: np.ndarray, geom: np.ndarray, ray_norm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-ray mj_multiRay answers -> (depth float32, geom id int32), elementwise (see :meth:`_finish`)."""
+        hit = dist >= 0
+        return self._valid(np.where(hit, dist / ray_norm, 0.0), np.where(hit, geom, -1))
+
+    def _cast_cached(self, data: mujoco.MjData, pos: np.ndarray, mat: np.ndarray) -> tuple:
+        """Flat (depth, geom id, normal or None) for the whole image, casting only the rays that need it."""
+        key = self._cache_key(data, pos, mat)
+        if key != self._key:
+            self._key = key
+            self._known[:] = False
+            self._vec_all = (self._unit_rays @ mat.T).ravel().reshape(-1, 3)
+        moving = self._moving_mask(data, pos, mat)
+        if moving is None:
+            idx = np.arange(self._dist.shape[0])
+        else:
+            idx = np.flatnonzero(moving | ~self._known)
+        k = len(idx)
+        depth, geom = self._c_depth.copy(), self._c_geom.copy()
+        normal = self._c_normal.copy() if self._c_normal is not None else None
+        if k:
+            self._cast(data, pos, self._vec_all[idx].ravel(), k)
+            d, g = self._answers(self._dist[:k], self._geom[:k], self._ray_norm[idx])
+            depth[idx] = d
+            geom[idx] = g
+            if normal is not None:
+                normal.reshape(-1, 3)[idx] = np.where((d > 0)[:, None], self._normal[:3 * k].reshape(-1, 3), 0.0)
+            # answers of rays that could not hit a moving geom are static: keep them
+            bg = idx if moving is None else idx[~moving[idx]]
+            if len(bg):
+                self._c_depth[bg] = depth[bg]
+                self._c_geom[bg] = geom[bg]
+                if normal is not None:
+                    self._c_normal.reshape(-1, 3)[bg] = normal.reshape(-1, 3)[bg]
+                self._known[bg] = True
+        self.last_cast = k
+        return depth, geom, normal
 
     def capture(self, data: mujoco.MjData) -> DepthFrame:
         """Cast the rays for the current ``data`` (kinematics must be up to date: mj_forward)."""
         pos, mat = self.pose(data)
-        vec = (self._unit_rays @ mat.T).ravel()
-        n = self._dist.shape[0]
-        mujoco.mj_multiRay(
-            self.model, data, pos, vec, self.geomgroup, True, self.bodyexclude,
-            self._geom, self._dist, self._normal, n, 1e6,
-        )
-        dist = self._dist.copy()
-        hit = dist >= 0
-        depth = np.where(hit, dist / self._ray_norm, 0.0)
-        geom = np.where(hit, self._geom, -1)
         h, w = self.intrinsics.height, self.intrinsics.width
-        frame = self._finish(depth.reshape(h, w), geom.reshape(h, w), data)
-        if self._normal is not None:
-            frame.normal = np.where((frame.depth > 0)[..., None], self._normal.reshape(h, w, 3), 0.0)
+        if self.static_cache:
+            depth, geom, normal = self._cast_cached(data, pos, mat)
+        else:
+            n = self._dist.shape[0]
+            self._cast(data, pos, (self._unit_rays @ mat.T).ravel(), n)
+            self.last_cast = n
+            depth, geom = self._answers(self._dist, self._geom, self._ray_norm)
+            normal = None
+            if self._normal is not None:
+                normal = np.where((depth > 0)[:, None], self._normal.reshape(-1, 3), 0.0)
+        frame = DepthFrame(depth.reshape(h, w), geom.reshape(h, w), pos, mat, self.intrinsics)
+        if normal is not None:
+            frame.normal = normal.reshape(h, w, 3)
         return frame
 
 

@@ -5,6 +5,9 @@ Stereo depth error grows with the square of the distance: sigma(z) = ``sigma_per
 edges (a neighbour differs by more than ``edge_jump`` m) drop out with ``edge_dropout``
 probability, every pixel with ``random_dropout``, and readings outside ``depth_range`` are
 invalid. Invalid pixels read 0, as the camera reports them.
+
+The envs apply it to the depth observation with ``depth_noise=True`` (drawn from the env's
+``np_random``, so a seed gives the same noise; envs/observations.py ``EnvObserver``).
 """
 
 from __future__ import annotations

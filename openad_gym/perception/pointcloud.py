@@ -3,6 +3,7 @@
 Frames follow :mod:`openad_gym.perception.camera`: camera frame x right, y up, looking down -z;
 ``cam_mat`` columns are the camera axes in the world frame; depth is along the optical axis,
 0 where there is no reading. Pixel indices are row-major flat indices into the (H, W) image.
+Frame transforms (``camera_to_world``, ``world_to_frame``) live in :mod:`openad_gym.transforms`.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from openad_gym.perception.camera import CameraIntrinsics, DepthFrame, _ray_table
+from openad_gym.transforms import camera_to_world, world_to_frame  # noqa: F401  (re-exported; one home)
 
 
 def depth_to_points(
@@ -42,18 +44,6 @@ def depth_to_points(
     if cam_pos is not None:
         points = camera_to_world(points, cam_pos, cam_mat)
     return points, index
-
-
-def camera_to_world(points: np.ndarray, cam_pos: np.ndarray, cam_mat: np.ndarray) -> np.ndarray:
-    """Camera-frame points (N, 3) to the world frame."""
-    mat = np.asarray(cam_mat, dtype=np.float64).reshape(3, 3)
-    return np.asarray(points, dtype=np.float64) @ mat.T + np.asarray(cam_pos, dtype=np.float64)
-
-
-def world_to_frame(points: np.ndarray, pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
-    """World points (N, 3) into the frame with origin ``pos`` and axes ``mat`` (columns)."""
-    m = np.asarray(mat, dtype=np.float64).reshape(3, 3)
-    return (np.asarray(points, dtype=np.float64) - np.asarray(pos, dtype=np.float64)) @ m
 
 
 def frame_points(frame: DepthFrame, world: bool = True) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,9 @@
-"""Point sampling: deterministic farthest point sampling, resampling, unit-sphere normalisation."""
+"""Point sampling: deterministic farthest point sampling, resampling, unit-sphere normalisation.
+
+:func:`normalize_cloud` (with :func:`cloud_frame` and :func:`inlier_mask`) is the one
+normalisation of the package: the data readers, the training data and the detector's input all
+go through it, so a cloud is normalised the same way wherever it comes from.
+"""
 
 from __future__ import annotations
 
@@ -76,21 +81,65 @@ def sample_indices(
     return np.concatenate([np.arange(total, dtype=np.int64), extra.astype(np.int64)]), True
 
 
-def normalize_cloud(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centre a cloud on its mean (in float64) and scale it into the unit sphere:
-    ``(points, centre, scale)``, with ``original = points * scale + centre`` (a single point or
-    empty cloud gets scale 1). NaN or infinite coordinates are a ValueError."""
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"normalize_cloud: points must be (N, 3), got {pts.shape}")
+OUTLIER_PERCENTILE = 95.0
+OUTLIER_FACTOR = 3.0
+"""A point is an outlier when its distance from the cloud's median exceeds ``OUTLIER_FACTOR`` times
+the ``OUTLIER_PERCENTILE``-th percentile of those distances (clean object clouds stay below 1.8)."""
+
+
+def _cloud(points: np.ndarray, who: str) -> np.ndarray:
+    """``points`` as a finite (N, 3) array, N >= 1: float32 stays float32, the rest is float64."""
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] != 3 or not np.issubdtype(pts.dtype, np.number) or np.iscomplexobj(pts):
+        raise ValueError(f"{who}: points must be a numeric (N, 3) array, got shape {pts.shape}, dtype {pts.dtype}")
     if pts.shape[0] == 0:
-        return pts.copy(), np.zeros(3), 1.0
+        raise ValueError(f"{who}: the cloud is empty")
+    pts = pts.astype(np.float32 if pts.dtype == np.float32 else np.float64, copy=False)
     finite = np.isfinite(pts).all(1)
     if not finite.all():
-        raise ValueError(f"normalize_cloud: {int((~finite).sum())} of {len(pts)} points have NaN or infinite coordinates")
-    centre = pts.mean(axis=0)
-    shifted = pts - centre
-    scale = float(np.sqrt((shifted ** 2).sum(axis=1).max()))
-    if scale <= 1e-12:
-        scale = 1.0
-    return shifted / scale, centre, scale
+        raise ValueError(f"{who}: {int((~finite).sum())} of {len(pts)} points have NaN or infinite coordinates")
+    return pts
+
+
+def inlier_mask(points: np.ndarray) -> np.ndarray:
+    """(N,) bool, False for outliers: points farther from the cloud's (per-axis) median than
+    ``OUTLIER_FACTOR`` x the 95th percentile of the distances. All True for clean clouds."""
+    return _inliers(_cloud(points, "inlier_mask"))
+
+
+def _inliers(pts: np.ndarray) -> np.ndarray:
+    pts = pts.astype(np.float64, copy=False)
+    dist = np.sqrt(((pts - np.median(pts, 0)) ** 2).sum(1))
+    ref = float(np.percentile(dist, OUTLIER_PERCENTILE))
+    if ref <= 0:  # most points coincide: no spread to judge outliers by
+        return np.ones(len(pts), dtype=bool)
+    return dist <= OUTLIER_FACTOR * ref
+
+
+def cloud_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(centre, scale, inliers)`` a cloud is normalised with, in the cloud's own precision
+    (float32 stays float32, as the training data were; anything else is float64).
+
+    ``centre`` is the mean of the inliers and ``scale`` the largest inlier distance from it;
+    for a clean cloud (every point an inlier) that is the mean and the farthest point, as in
+    OpenAD's loader. Outliers (see :func:`inlier_mask`) move neither. A cloud whose points all
+    coincide has no extent: a ValueError.
+    """
+    pts = _cloud(points, "cloud_frame")
+    inliers = _inliers(pts)
+    core = pts[inliers]
+    centre = core.mean(0)
+    scale = float(np.sqrt(((core - centre) ** 2).sum(1)).max())
+    if not scale > 0:
+        raise ValueError("cloud_frame: all points coincide; the cloud has no extent")
+    return centre, scale, inliers
+
+
+def normalize_cloud(points: np.ndarray) -> np.ndarray:
+    """Float32 ``(points - centre) / scale`` with :func:`cloud_frame`'s centre and scale: the
+    inliers fill the unit sphere (outliers land outside it). A float32 cloud is centred in
+    float32; any other dtype in float64, before the cast (a far-away cloud keeps its detail).
+    ``original = out * scale + centre`` with ``centre, scale, _ = cloud_frame(points)``."""
+    pts = _cloud(points, "normalize_cloud")
+    centre, scale, _ = cloud_frame(pts)
+    return ((pts - centre) / scale).astype(np.float32)

@@ -1,0 +1,107 @@
+"""The action mapping: a policy action -> a tool-centre target, yaw and opening -> one control period.
+
+``pd_ee_delta_pos`` actions are ``(dx, dy, dz, gripper)``; ``pd_ee_delta_pos_yaw`` (and the
+Grasp primitive mode) add a yaw rate before the gripper entry. A unit action moves the commanded
+tool-centre target ``max_delta`` m (kept within ``target_clip`` of the measured tool centre) and
+the yaw target ``max_yaw_delta`` rad (kept within four steps of the measured yaw); the gripper
+entry maps -1 .. +1 to fully open .. closed (the primitive mode keeps it open: the primitive
+closes). One control period is the mink IK controller's joint targets held for ``n_substeps``
+physics steps (:meth:`EndEffectorControl.drive`).
+
+:class:`FailureCheck` ends an episode early (truncation) on an unstable simulation or an object
+off the table.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from openad_gym.control.ik import IKConfig, IKController
+from openad_gym.control.robot import MAX_OPENING
+from openad_gym.envs.config import GRASP_PRIMITIVE, EnvConfig
+from openad_gym.envs.scene import Scene, SceneConfig, ik_spec
+from openad_gym.transforms import wrap_angle
+
+
+def action_size(control_mode: str) -> int:
+    """Entries of an action in ``control_mode``."""
+    return 4 if control_mode == "pd_ee_delta_pos" else 5
+
+
+class EndEffectorControl:
+    """Maps actions to tool-centre targets and runs the IK controller (state: the commanded target)."""
+
+    def __init__(self, cfg: EnvConfig, scene_cfg: SceneConfig) -> None:
+        self.control_mode = cfg.control_mode
+        self.max_delta, self.max_yaw_delta, self.target_clip = cfg.max_delta, cfg.max_yaw_delta, cfg.target_clip
+        self.shape = (action_size(cfg.control_mode),)
+        self.controller = IKController(ik_spec(scene_cfg).compile(),
+                                       IKConfig(dt=scene_cfg.control_dt, iterations=cfg.ik_iterations))
+        self.target = np.zeros(3)
+        self.yaw_target = 0.0
+
+    def check(self, action) -> np.ndarray:
+        """The action as float64, clipped to [-1, 1]; a wrong shape or a NaN is a ValueError."""
+        a = np.asarray(action, dtype=np.float64).ravel()
+        if a.shape != self.shape:
+            raise ValueError(f"action must have shape {self.shape}, got {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action holds NaN or infinite values: {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def reset(self, scene: Scene) -> None:
+        """Hold the arm where it is (called after the scene was rebuilt)."""
+        self.controller.reset(scene.arm_q)
+        self.target = scene.tcp_pos
+        self.yaw_target = scene.tcp_yaw()
+
+    def apply(self, scene: Scene, a: np.ndarray) -> None:
+        """One control period toward the target a checked action ``a`` commands."""
+        tcp = scene.tcp_pos
+        target = self.target + self.max_delta * a[:3]
+        self.target = np.clip(target, tcp - self.target_clip, tcp + self.target_clip)
+        yaw = None
+        if self.control_mode != "pd_ee_delta_pos":
+            step = self.max_yaw_delta
+            self.yaw_target = float(self.yaw_target + step * a[3])
+            yaw_now = scene.tcp_yaw()
+            gap = wrap_angle(self.yaw_target - yaw_now)
+            self.yaw_target = yaw_now + float(min(max(gap, -4 * step), 4 * step))
+            yaw = self.yaw_target
+        opening = MAX_OPENING if self.control_mode == GRASP_PRIMITIVE else MAX_OPENING * (1.0 - a[-1]) / 2.0
+        self.drive(scene, self.target, yaw, opening)
+
+    def drive(self, scene: Scene, target: np.ndarray, yaw: float | None, opening: float) -> None:
+        """One control period toward a tool-centre target (world), yaw and gripper opening (m)."""
+        clip = self.controller.set_target(target, yaw=yaw)
+        self.target = clip.applied
+        scene.gripper.set_opening(scene.data, opening)
+        scene.step(self.controller.compute(scene.data))
+
+
+class FailureCheck:
+    """Why an episode must end early, if it must: ``"unstable_simulation"`` or ``"object_off_table"``."""
+
+    def __init__(self, scene_cfg: SceneConfig) -> None:
+        c = scene_cfg
+        self._cx, self._cy = c.table_center
+        self._hx, self._hy = c.table_half_size
+        self._z_min = c.table_top_z - 0.05
+        self._bad_qacc = 0
+
+    def reset(self, scene: Scene) -> None:
+        self._bad_qacc = int(scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+    def check(self, scene: Scene) -> str | None:
+        d = scene.data
+        warnings = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        if warnings > self._bad_qacc:  # MuJoCo found NaN / huge accelerations (and reset the state)
+            self._bad_qacc = warnings
+            return "unstable_simulation"
+        if not np.abs(d.qvel).max() < 1e3:  # also catches NaN
+            return "unstable_simulation"
+        x, y, z = d.xpos[scene.object_body_id]
+        if abs(x - self._cx) > self._hx or abs(y - self._cy) > self._hy or z < self._z_min:
+            return "object_off_table"
+        return None
