@@ -7,13 +7,17 @@ from typing import Any
 
 import gymnasium as gym
 
+from openad_gym.envs.sampler import retry_seed
+
 
 class RecoverEnvErrors(gym.Wrapper):
     """Turn an exception raised inside ``step`` into a truncated episode instead of a dead run.
 
     A long training run should not die on one rare simulation or perception error: the episode
     ends (``truncated=True``, ``info["failure"] = "env_error: ..."``, no reward) and the next
-    reset starts afresh; a failing reset is retried with the next seed. Every error is printed
+    reset starts afresh; a failing reset is retried with a seed derived from the episode seed
+(``envs/sampler.py: retry_seed``: the same retry under the detector and under the oracle, so a
+paired evaluation stays paired; an unseeded reset is retried unseeded). Every error is printed
     to stderr (so it is seen and can be fixed where it arises) and counted in ``errors``.
     ``ValueError`` from a bad action is *not* hidden: those are the caller's bug.
     """
@@ -28,7 +32,7 @@ class RecoverEnvErrors(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         for attempt in range(self.max_reset_tries):
             try:
-                obs, info = self.env.reset(seed=seed if attempt == 0 else None, options=options)
+                obs, info = self.env.reset(seed=retry_seed(seed, attempt), options=options)
                 self._last_obs, self._last_info = obs, info
                 return obs, info
             except Exception as err:  # noqa: BLE001 - reported, counted and retried

@@ -69,3 +69,23 @@ def test_a_training_stop_signal_is_never_swallowed(toy_env_cls):
     with pytest.raises(_Terminate):
         env.step(np.zeros(env.action_space.shape, dtype=np.float32))
     assert env.errors == 0
+
+
+def test_a_retried_reset_keeps_a_seed_derived_from_the_episode_seed(flaky):
+    """The retry is seeded from the episode seed (not None): a detector run and its oracle
+    ablation, or two runs of one evaluation, retry into the same episode."""
+    from openad_gym.envs.sampler import retry_seed
+
+    seen = []
+
+    class Recording(flaky):
+        def reset(self, *, seed=None, options=None):
+            seen.append(seed)
+            return super().reset(seed=seed, options=options)
+
+    RecoverEnvErrors(Recording(fail_resets=2)).reset(seed=7)
+    assert seen == [7, retry_seed(7, 1), retry_seed(7, 2)]
+    assert len(set(seen)) == 3 and None not in seen
+    seen.clear()
+    RecoverEnvErrors(Recording(fail_resets=1)).reset()
+    assert seen == [None, None]  # an unseeded reset stays unseeded
