@@ -48,13 +48,13 @@ from functools import cached_property
 
 import numpy as np
 
-from openad_gym.envs.success import REGION_THRESHOLD
+from openad_gym.envs.success import REGION_THRESHOLD, goal_scores
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import DepthFrame
 from openad_gym.perception.pointcloud import depth_to_points
 from openad_gym.perception.sampling import farthest_point_sample, sample_indices
 from openad_gym.transforms import camera_to_world, world_to_object
-from openad_gym.vocabulary import AFFORDANCES, NONE_LABEL, TRAIN_LABELS
+from openad_gym.vocabulary import NONE_LABEL, TRAIN_LABELS
 
 PERCEPTION_MODES = ("detector", "oracle")
 MIN_VIEW_PIXELS = 16  # fewer object pixels than this is no view (the detector needs >= 16 points)
@@ -227,7 +227,7 @@ class AffordancePerceiver:
         world = camera_to_world(depth.intrinsics.pixel_rays()[pix] * flat[pix, None], depth.cam_pos, depth.cam_mat)
         local = world_to_object(world, pos, mat)
         obj = goal.obj
-        truth = obj.soft_labels(local, obj.normals_at(local))[:, AFFORDANCES.index(goal.affordance)]
+        truth = goal_scores(obj, goal.affordance, local)
         observable = goal.reachable and int(np.count_nonzero(truth >= REGION_THRESHOLD)) >= MIN_VISIBLE_GOAL_PIXELS
         common = dict(pixel_index=pix, pixel_points=local, obj_pos=np.array(pos), obj_mat=np.array(mat),
                       visible=True, affordance=goal.affordance, truth_scores=truth, observable=observable,
@@ -301,4 +301,4 @@ def ground_truth_in_region(view: AffordanceView, obj: ObjectInstance, affordance
     if view.affordance == affordance and len(view.truth_scores) == view.num_pixels:
         return view.truth_in_region
     pts = view.pixel_points
-    return obj.soft_labels(pts, obj.normals_at(pts))[:, AFFORDANCES.index(affordance)] >= REGION_THRESHOLD
+    return goal_scores(obj, affordance, pts) >= REGION_THRESHOLD

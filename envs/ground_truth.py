@@ -11,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from openad_gym.envs.success import REGION_THRESHOLD
+from openad_gym.envs.success import REGION_THRESHOLD, goal_scores
 from openad_gym.transforms import object_to_world
 from openad_gym.objects.base import ObjectInstance
-from openad_gym.vocabulary import AFFORDANCES
 
 MAX_POINTS = 192
 """At most this many region points are kept (evenly spread over the sampled ones)."""
@@ -40,7 +39,7 @@ class GroundTruthRegion:
         if affordance not in obj.affordances:
             raise ValueError(f"{obj.category} has no affordance {affordance!r}; it has {obj.affordances}")
         pts, nrm = obj.sample_surface(n_samples, rng)
-        scores = obj.soft_labels(pts, nrm)[:, AFFORDANCES.index(affordance)]
+        scores = goal_scores(obj, affordance, pts, nrm)
         usable = (pts[:, 2] > UNDERSIDE_Z) | (nrm[:, 2] > -0.5)  # not the face resting on the table
         keep = usable & (scores >= REGION_THRESHOLD)
         if keep.sum() < 4:  # a sliver of a region: fall back to its best usable points
@@ -74,8 +73,8 @@ class GroundTruthRegion:
 
     def distance_many(self, points_obj: np.ndarray) -> float:
         """Smallest distance (m) from any of some object-frame points (K, 3) to the region."""
-        d = self.points[:, None, :] - points_obj[None, :, :]
-        return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", d, d))))
+        d = self.points[:, None, :] - points_obj
+        return float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).min()))
 
     def nearest(self, point_obj: np.ndarray) -> int:
         """Index of the region point nearest to an object-frame point."""

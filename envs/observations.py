@@ -154,6 +154,19 @@ class RegionSummary:
         return out
 
 
+@dataclass(frozen=True)
+class ScoredCloud:
+    """A view's cloud prepared once per perception for the ``pointcloud`` entries."""
+
+    points_t: np.ndarray  # (3, N) object-frame points, one row per axis
+    scores32: np.ndarray  # (N,) float32 goal scores clipped to [0, 1]
+
+    @classmethod
+    def of(cls, points: np.ndarray, scores: np.ndarray) -> "ScoredCloud":
+        return cls(np.ascontiguousarray(np.asarray(points, dtype=np.float64).T),
+                   np.clip(scores, 0.0, 1.0).astype(np.float32))
+
+
 def object_centre(obj_pos: np.ndarray, obj_mat: np.ndarray, centre_local: np.ndarray) -> np.ndarray:
     """World position of the object's bounding-box centre."""
     return obj_pos + obj_mat @ centre_local
@@ -212,15 +225,17 @@ class ObservationBuilder:
             obs["goal_embedding"] = np.clip(np.asarray(goal_embedding, dtype=np.float32), -BIG, BIG)
         return obs
 
-    def pointcloud(self, proprio: Proprio, points_obj: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray,
+    def pointcloud(self, proprio: Proprio, cloud: "ScoredCloud", obj_pos: np.ndarray,
                    obj_mat: np.ndarray) -> dict[str, np.ndarray]:
         """The ``pointcloud`` entries: the object's cloud in the gripper frame and its goal scores."""
         rt = proprio.tcp_mat
         rot = rt.T @ obj_mat
         off = rt.T @ (obj_pos - proprio.tcp_pos)
+        points = rot @ cloud.points_t  # (3, N): one wide product instead of N narrow ones, same sums
+        points += off[:, None]
         return {
-            "points": np.clip((points_obj @ rot.T + off).astype(np.float32), -BIG, BIG),
-            "point_scores": np.clip(scores, 0.0, 1.0).astype(np.float32),
+            "points": np.clip(points.T, -BIG, BIG).astype(np.float32, order="C"),
+            "point_scores": cloud.scores32.copy(),
         }
 
     def depth_image(self, depth: np.ndarray) -> np.ndarray:
@@ -228,6 +243,45 @@ class ObservationBuilder:
         lo, hi = self.cfg.depth_range
         scaled = 1.0 + 254.0 * np.clip((depth - lo) / (hi - lo), 0.0, 1.0)
         return np.where(depth > 0, scaled, 0.0).astype(np.uint8)[None]
+
+
+@dataclass(frozen=True)
+class PointSplat:
+    """Where scored points land in an image: each in-view point's flat pixel index, its depth along
+    the optical axis and its score, sorted by pixel and then by score (geometry only, no depth test)."""
+
+    shape: tuple[int, int]  # (H, W)
+    pixel: np.ndarray  # (M,) flat pixel index v * W + u
+    z: np.ndarray  # (M,) depth along the optical axis
+    scores: np.ndarray  # (M,)
+
+    @classmethod
+    def project(cls, points_world: np.ndarray, scores: np.ndarray, shape: tuple[int, int], cam_pos: np.ndarray,
+                cam_mat: np.ndarray, fx: float, fy: float, cx: float, cy: float) -> "PointSplat":
+        """Project world points through a pinhole camera (``cam_mat`` columns: camera axes)."""
+        h, w = shape
+        local = (points_world - cam_pos) @ cam_mat  # camera frame: x right, y up, looking along -z
+        z = -local[:, 2]
+        front = z > 1e-6
+        u = np.floor(fx * local[:, 0] / np.where(front, z, 1.0) + cx).astype(np.int64)
+        v = np.floor(-fy * local[:, 1] / np.where(front, z, 1.0) + cy).astype(np.int64)
+        ok = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        pixel, z, s = v[ok] * w + u[ok], z[ok], scores[ok]
+        order = np.lexsort((s, pixel))
+        return cls((h, w), pixel[order], z[order], s[order])
+
+    def mask(self, depth: np.ndarray, tolerance: float = 0.015) -> np.ndarray:
+        """(1, H, W) uint8: per pixel the highest score (0..255) of the points visible there, i.e.
+        whose depth is within ``tolerance`` of the rendered ``depth`` (H, W)."""
+        h, w = self.shape
+        d = depth.reshape(-1)[self.pixel]
+        vis = (d > 0) & (np.abs(d - self.z) <= tolerance)
+        pixel, s = self.pixel[vis], self.scores[vis]
+        best = np.ones(len(pixel), dtype=bool)  # the last point of each pixel holds its highest score
+        best[:-1] = pixel[1:] != pixel[:-1]
+        out = np.zeros(h * w, dtype=np.uint8)
+        out[pixel[best]] = np.round(255.0 * np.clip(s[best], 0.0, 1.0))
+        return out.reshape(1, h, w)
 
 
 def project_scores(points_world: np.ndarray, scores: np.ndarray, depth: np.ndarray, cam_pos: np.ndarray,
@@ -239,19 +293,30 @@ def project_scores(points_world: np.ndarray, scores: np.ndarray, depth: np.ndarr
     rendered depth), so the arm in front of the object hides the mask as it hides the object.
     Each pixel keeps the highest score that lands on it (0..255).
     """
-    h, w = depth.shape
-    local = (points_world - cam_pos) @ cam_mat  # camera frame: x right, y up, looking along -z
-    z = -local[:, 2]
-    front = z > 1e-6
-    u = np.floor(fx * local[:, 0] / np.where(front, z, 1.0) + cx).astype(np.int64)
-    v = np.floor(-fy * local[:, 1] / np.where(front, z, 1.0) + cy).astype(np.int64)
-    ok = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    u, v, z, s = u[ok], v[ok], z[ok], scores[ok]
-    d = depth[v, u]
-    vis = (d > 0) & (np.abs(d - z) <= tolerance)
-    out = np.zeros(h * w, dtype=np.float64)
-    np.maximum.at(out, v[vis] * w + u[vis], s[vis])
-    return np.round(255.0 * np.clip(out, 0.0, 1.0)).astype(np.uint8).reshape(1, h, w)
+    splat = PointSplat.project(points_world, scores, depth.shape, cam_pos, cam_mat, fx, fy, cx, cy)
+    return splat.mask(depth, tolerance)
+
+
+class ScoreProjector:
+    """:func:`project_scores` for a view along an episode: the view's points are projected again
+    only when the view, the object's pose or the camera (pose, intrinsics, image size) changed."""
+
+    def __init__(self) -> None:
+        self._view = None
+        self._key: tuple | None = None
+        self._splat: PointSplat | None = None
+
+    def mask(self, view, obj_pos: np.ndarray, obj_mat: np.ndarray, depth: np.ndarray, cam_pos: np.ndarray,
+             cam_mat: np.ndarray, intrinsics) -> np.ndarray:
+        """The (1, H, W) affordance mask of ``view`` (object frame) for the object at ``obj_pos``, ``obj_mat``."""
+        k = intrinsics
+        key = (obj_pos.tobytes(), obj_mat.tobytes(), cam_pos.tobytes(), cam_mat.tobytes(), depth.shape,
+               k.fx, k.fy, k.cx, k.cy)
+        if view is not self._view or key != self._key:
+            self._splat = PointSplat.project(object_to_world(view.points, obj_pos, obj_mat), view.scores,
+                                             depth.shape, cam_pos, cam_mat, k.fx, k.fy, k.cx, k.cy)
+            self._view, self._key = view, key
+        return self._splat.mask(depth)
 
 
 def read_proprio(scene, pads_touching: np.ndarray) -> Proprio:
@@ -283,6 +348,8 @@ class EnvObserver:
         self.depth_noise = bool(depth_noise)
         self._camera = None
         self._camera_model = None
+        self._projector = ScoreProjector()
+        self._cloud: tuple[object, ScoredCloud] | None = None
 
     def observe(self, scene, pads_touching: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
                 centre_local: np.ndarray, goal_embedding: np.ndarray | None, view, region: RegionSummary,
@@ -291,17 +358,22 @@ class EnvObserver:
         obs = self.builder.state(proprio, region, obj_pos, obj_mat, centre_local, goal_embedding)
         mode = self.cfg.obs_mode
         if mode == "pointcloud":
-            obs.update(self.builder.pointcloud(proprio, view.points, view.scores, obj_pos, obj_mat))
+            obs.update(self.builder.pointcloud(proprio, self._scored_cloud(view), obj_pos, obj_mat))
         elif mode == "depth":
             frame = self.capture(scene)
             depth = frame.depth
             if self.depth_noise:
                 depth = apply_depth_noise(depth, rng if rng is not None else np.random.default_rng())
             obs["depth"] = self.builder.depth_image(depth)
-            k = frame.intrinsics
-            obs["affordance_mask"] = project_scores(object_to_world(view.points, obj_pos, obj_mat), view.scores,
-                                                    depth, frame.cam_pos, frame.cam_mat, k.fx, k.fy, k.cx, k.cy)
+            obs["affordance_mask"] = self._projector.mask(view, obj_pos, obj_mat, depth, frame.cam_pos,
+                                                          frame.cam_mat, frame.intrinsics)
         return obs
+
+    def _scored_cloud(self, view) -> ScoredCloud:
+        """The :class:`ScoredCloud` of ``view`` (made again only when the view changed)."""
+        if self._cloud is None or self._cloud[0] is not view:
+            self._cloud = (view, ScoredCloud.of(view.points, view.scores))
+        return self._cloud[1]
 
     def capture(self, scene):
         """A frame of the observation's depth camera (at ``image_size``)."""

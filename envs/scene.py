@@ -302,11 +302,8 @@ class Scene:
 
     def fingertips(self) -> np.ndarray:
         """(2, 3) world points at the tips of the two pads (the pads' lower edge centres), left, right."""
-        d = self.data
-        out = np.empty((2, 3))
-        for k, g in enumerate(self.pad_geom_ids):
-            out[k] = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3)[:, 2] * self.model.geom_size[g][2]
-        return out
+        d, g = self.data, self.pad_geom_ids
+        return d.geom_xpos[g] + d.geom_xmat[g][:, 2::3] * self.model.geom_size[g, 2:3]  # centre + z axis * half height
 
     def finger_geoms(self) -> list[list[int]]:
         """Geom ids of each finger (pad and link), left then right."""

@@ -1,7 +1,8 @@
 """Success checks for Touch and Grasp, scored by the object library's one labelling function.
 
 Contacts between the gripper's finger geoms and the object's geoms are read from MuJoCo's contact
-list, mapped into the object frame and scored with ``ObjectInstance.soft_labels`` (with the
+list, mapped into the object frame and scored with the object library's labelling function
+(:func:`goal_scores`: the affordance's column of ``ObjectInstance.soft_labels``; with the
 surface normals there, so an inner wall and the outer wall at the same place are told apart).
 Nothing here re-derives labels.
 """
@@ -14,6 +15,7 @@ import mujoco
 import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
+from openad_gym.objects.labelling import soft_scores
 from openad_gym.transforms import object_to_world, world_to_object  # noqa: F401  (re-exported; one home)
 from openad_gym.vocabulary import AFFORDANCES
 
@@ -116,8 +118,22 @@ def score_points(points_world: np.ndarray, data: mujoco.MjData, object_body: int
     """
     mat = data.xmat[object_body].reshape(3, 3)
     local = world_to_object(points_world, data.xpos[object_body], mat)
-    normals = obj.normals_at(local) if normals_world is None else normals_world @ mat
-    return obj.soft_labels(local, normals)[:, AFFORDANCES.index(affordance)]
+    return goal_scores(obj, affordance, local, None if normals_world is None else normals_world @ mat)
+
+
+def goal_scores(obj: ObjectInstance, affordance: str, points: np.ndarray,
+                normals: np.ndarray | None = None) -> np.ndarray:
+    """Ground-truth score of ``affordance`` at object-frame surface points (N, 3).
+
+    Bit for bit the ``affordance`` column of ``obj.soft_labels(points, normals)``, labelled with
+    that affordance's regions only (a column depends on its own regions alone). Without
+    ``normals``, the analytic ones (``obj.normals_at``) are computed only when one of those
+    regions has a normal condition: most have none, and the normals cost the most.
+    """
+    regions = [r for r in obj.regions if r.affordance == affordance]
+    if normals is None and any(r.normal is not None or r.inward or r.outward for r in regions):
+        normals = obj.normals_at(points)
+    return soft_scores(regions, points, normals)[:, AFFORDANCES.index(affordance)]
 
 
 def touch_success(contacts: Contacts) -> bool:

@@ -45,7 +45,7 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
         model.cam_quat[camera_id] = quat
         model.cam_fovy[camera_id] = min(fovy, 170.0)
         mujoco.mj_camlight(model, data)
-        camera = RayCastDepthCamera(model, camera_id, resolution, resolution)
+        camera = RayCastDepthCamera(model, camera_id, resolution, resolution, static_cache=False)  # one capture: nothing to keep
         frame = camera.capture(data)
     finally:
         model.cam_quat[camera_id] = saved_quat
