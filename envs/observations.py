@@ -163,6 +163,7 @@ class ScoredCloud:
 
     @classmethod
     def of(cls, points: np.ndarray, scores: np.ndarray) -> "ScoredCloud":
+        """From a view's points (N, 3) and scores (N,)."""
         return cls(np.ascontiguousarray(np.asarray(points, dtype=np.float64).T),
                    np.clip(scores, 0.0, 1.0).astype(np.float32))
 
@@ -225,13 +226,13 @@ class ObservationBuilder:
             obs["goal_embedding"] = np.clip(np.asarray(goal_embedding, dtype=np.float32), -BIG, BIG)
         return obs
 
-    def pointcloud(self, proprio: Proprio, cloud: "ScoredCloud", obj_pos: np.ndarray,
+    def pointcloud(self, proprio: Proprio, cloud: ScoredCloud, obj_pos: np.ndarray,
                    obj_mat: np.ndarray) -> dict[str, np.ndarray]:
         """The ``pointcloud`` entries: the object's cloud in the gripper frame and its goal scores."""
         rt = proprio.tcp_mat
         rot = rt.T @ obj_mat
         off = rt.T @ (obj_pos - proprio.tcp_pos)
-        points = rot @ cloud.points_t  # (3, N): one wide product instead of N narrow ones, same sums
+        points = rot @ cloud.points_t  # (3, N): BLAS is far quicker on one wide product than on (N, 3) @ (3, 3)
         points += off[:, None]
         return {
             "points": np.clip(points.T, -BIG, BIG).astype(np.float32, order="C"),

@@ -303,7 +303,7 @@ class Scene:
     def fingertips(self) -> np.ndarray:
         """(2, 3) world points at the tips of the two pads (the pads' lower edge centres), left, right."""
         d, g = self.data, self.pad_geom_ids
-        return d.geom_xpos[g] + d.geom_xmat[g][:, 2::3] * self.model.geom_size[g, 2:3]  # centre + z axis * half height
+        return d.geom_xpos[g] + d.geom_xmat[g][:, 2::3] * self.model.geom_size[g, 2:3]  # centre + z axis * half z
 
     def finger_geoms(self) -> list[list[int]]:
         """Geom ids of each finger (pad and link), left then right."""

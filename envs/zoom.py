@@ -45,7 +45,8 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
         model.cam_quat[camera_id] = quat
         model.cam_fovy[camera_id] = min(fovy, 170.0)
         mujoco.mj_camlight(model, data)
-        camera = RayCastDepthCamera(model, camera_id, resolution, resolution, static_cache=False)  # one capture: nothing to keep
+        # one capture per camera: the static-background cache would only cost (same image either way)
+        camera = RayCastDepthCamera(model, camera_id, resolution, resolution, static_cache=False)
         frame = camera.capture(data)
     finally:
         model.cam_quat[camera_id] = saved_quat

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from openad_gym.envs.observations import (ObservationBuilder, ObservationConfig, Proprio, RegionSummary,
-                                          observation_space, project_scores)
+                                          ScoreProjector, observation_space, project_scores)
+from openad_gym.perception.camera import CameraIntrinsics
+from openad_gym.transforms import object_to_world
 
 
 def test_project_scores_marks_visible_points_only():
@@ -22,6 +24,42 @@ def test_project_scores_marks_visible_points_only():
     expected[2, 2] = 255
     expected[1, 2] = 128  # v = -2 * 0.25 + 2 = 1.5 -> row 1; round(0.5 * 255)
     np.testing.assert_array_equal(mask[0], expected)
+
+
+def test_score_projector_matches_project_scores_and_follows_the_object():
+    """The cached projection gives project_scores' mask bit for bit, for a still and a moved object."""
+    rng = np.random.default_rng(0)
+    k = CameraIntrinsics.from_fovy(16, 12, 60.0)
+
+    class View:  # the two fields the projector reads: a thin sheet, many points per pixel
+        points = rng.uniform(-0.3, 0.3, (400, 3)) * [1.0, 1.0, 0.01]
+        scores = rng.integers(0, 5, 400) / 4.0  # ties: equal scores on one pixel
+
+    cam_pos, cam_mat = np.zeros(3), np.eye(3)
+    projector = ScoreProjector()
+    for step in range(4):
+        obj_pos = np.array([0.01 * (step // 2), 0.0, -1.0])  # still, then moved, then still
+        depth = np.where(rng.random((12, 16)) < 0.8, 1.0, rng.choice([0.0, 0.5], (12, 16))).astype(np.float32)
+        got = projector.mask(View, obj_pos, np.eye(3), depth, cam_pos, cam_mat, k)
+        want = project_scores(object_to_world(View.points, obj_pos, np.eye(3)), View.scores, depth, cam_pos,
+                              cam_mat, k.fx, k.fy, k.cx, k.cy)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(want, _splat_reference(View.points + obj_pos, View.scores, depth, k))
+        assert 0 < np.count_nonzero(want) < want.size  # occluded and empty pixels stay 0
+
+
+def _splat_reference(points: np.ndarray, scores: np.ndarray, depth: np.ndarray, k) -> np.ndarray:
+    """project_scores written plainly (camera at the origin, identity axes; np.maximum.at per pixel)."""
+    h, w = depth.shape
+    z = -points[:, 2]
+    u = np.floor(k.fx * points[:, 0] / z + k.cx).astype(int)
+    v = np.floor(-k.fy * points[:, 1] / z + k.cy).astype(int)
+    ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    u, v, z, s = u[ok], v[ok], z[ok], scores[ok]
+    vis = (depth[v, u] > 0) & (np.abs(depth[v, u] - z) <= 0.015)
+    out = np.zeros((h, w))
+    np.maximum.at(out, (v[vis], u[vis]), s[vis])
+    return np.round(255.0 * np.clip(out, 0.0, 1.0)).astype(np.uint8)[None]
 
 
 def test_region_summary_centroid_extent_normal():

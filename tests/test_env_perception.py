@@ -160,3 +160,20 @@ def test_oracle_labels_each_pixel_once():
     view = env.unwrapped.view
     assert view.oracle and view.pixel_scores is view.truth_scores
     env.close()
+
+
+def test_goal_scores_is_the_soft_labels_column():
+    """goal_scores labels with the goal's regions only (normals only when they are needed): the same column."""
+    from openad_gym.envs.success import goal_scores
+    from openad_gym.objects.registry import make_object
+    from openad_gym.vocabulary import AFFORDANCES
+
+    rng = np.random.default_rng(0)
+    for category in ("Mug", "Bottle", "Knife", "Microwave", "Laptop"):
+        obj = make_object(category, 1)
+        pts, nrm = obj.sample_surface(300, rng)
+        pts = pts + rng.normal(size=pts.shape) * 0.002
+        for aff in {r.affordance for r in obj.regions} | {"display"}:
+            col = AFFORDANCES.index(aff)
+            np.testing.assert_array_equal(goal_scores(obj, aff, pts), obj.soft_labels(pts, obj.normals_at(pts))[:, col])
+            np.testing.assert_array_equal(goal_scores(obj, aff, pts, nrm), obj.soft_labels(pts, nrm)[:, col])
