@@ -212,3 +212,14 @@ def toy_categories() -> tuple[str, ...]:
 def toy_object_fixture() -> Callable[[str, np.random.Generator], ObjectInstance]:
     """:func:`toy_object`: a cylinder body (contain) with a box handle (grasp)."""
     return toy_object
+
+
+@pytest.fixture(scope="session")
+def toy_detector_data(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """(data folder, text model folder): a toy point-cloud data set (6 train / 3 val / 3 test
+    shapes, 512 points, one view) and a tiny random BERT. Shared: read it, never write into it."""
+    from openad_gym.affordance.toy import write_tiny_text_model, write_toy_dataset
+
+    root = tmp_path_factory.mktemp("toy_detector_data")
+    write_toy_dataset(root, {"train": 6, "val": 3, "test": 3}, n=512, views=1)
+    return root, write_tiny_text_model(tmp_path_factory.mktemp("tiny_bert"), "bert")

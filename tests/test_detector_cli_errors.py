@@ -12,19 +12,16 @@ import pytest
 import torch
 
 from openad_gym.affordance.checkpoint import read_checkpoint
-from openad_gym.affordance.toy import write_tiny_text_model, write_toy_dataset
+from openad_gym.affordance.toy import write_toy_dataset
 from openad_gym.affordance.train import TrainConfig, train
 from openad_gym.cli import main
 
 torch.set_num_threads(1)
 
 
-@pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    root = tmp_path_factory.mktemp("toy")
-    write_toy_dataset(root, {"train": 6, "val": 3, "test": 3}, n=512, views=1)
-    bert = write_tiny_text_model(tmp_path_factory.mktemp("bert"), "bert")
-    return root, bert
+@pytest.fixture
+def setup(toy_detector_data):
+    return toy_detector_data  # conftest.py: the shared toy data set and tiny BERT
 
 
 def _train_args(setup, out, *extra, data=None):

@@ -13,18 +13,14 @@ import torch.multiprocessing as mp
 from openad_gym.affordance.augment import AugmentConfig, augment, random_rotation
 from openad_gym.affordance.checkpoint import read_checkpoint
 from openad_gym.affordance.detector import AffordanceDetector
-from openad_gym.affordance.toy import write_tiny_text_model, write_toy_dataset
 from openad_gym.affordance.train import TrainConfig, epoch_batches, train
 
 torch.set_num_threads(1)
 
 
-@pytest.fixture(scope="module")
-def toy(tmp_path_factory):
-    root = tmp_path_factory.mktemp("toy")
-    write_toy_dataset(root, {"train": 6, "val": 3, "test": 3}, n=512, views=1)
-    bert = write_tiny_text_model(tmp_path_factory.mktemp("bert"), "bert")
-    return root, bert
+@pytest.fixture
+def toy(toy_detector_data):
+    return toy_detector_data  # conftest.py: the shared toy data set and tiny BERT
 
 
 def _cfg(toy, out, **kw) -> TrainConfig:
