@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from openad_gym.transforms import closing_axis  # noqa: F401  (the yaw convention's one home; re-exported)
+from openad_gym.transforms import closing_axis
 
 
 @dataclass(frozen=True)

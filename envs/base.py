@@ -25,7 +25,6 @@ import numpy as np
 from gymnasium import spaces
 
 from openad_gym.envs.affordance_view import (
-    MIN_VISIBLE_GOAL_PIXELS,  # noqa: F401  (re-exported)
     AffordancePerceiver,
     AffordanceView,
     PerceptionGoal,
@@ -37,7 +36,7 @@ from openad_gym.envs.goals import Goal
 from openad_gym.envs.ground_truth import GroundTruthRegion
 from openad_gym.envs.observations import EnvObserver, ObservationConfig, RegionSummary
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
-from openad_gym.envs.sampler import RESET_OPTIONS, EpisodeDraw, EpisodeSampler, check_options  # noqa: F401
+from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
 from openad_gym.envs.scene import Scene, SceneConfig
 from openad_gym.envs.success import ContactReader, Contacts
 from openad_gym.envs.zoom import capture_object

@@ -32,7 +32,7 @@ from openad_gym.control.robot import (
 )
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.objects.mjcf import add_object
-from openad_gym.transforms import look_at_quat, tool_yaw, yaw_quat  # noqa: F401  (look_at_quat, yaw_quat: re-exported)
+from openad_gym.transforms import look_at_quat, tool_yaw, yaw_quat
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object/free"  # add_object's freejoint name; geoms are "object/<part name>"

@@ -16,7 +16,7 @@ import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.objects.labelling import soft_scores
-from openad_gym.transforms import object_to_world, world_to_object  # noqa: F401  (re-exported; one home)
+from openad_gym.transforms import world_to_object
 from openad_gym.vocabulary import AFFORDANCES
 
 REGION_THRESHOLD = 0.5

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from openad_gym.agents.grasp_planner import closing_axis, evaluate_grasp, plan_grasp, plan_touch
+from openad_gym.agents.grasp_planner import evaluate_grasp, plan_grasp, plan_touch
+from openad_gym.transforms import closing_axis
 
 
 def box_cloud(half=(0.015, 0.05, 0.04), centre=(0.0, 0.0, 0.04), n=3000, seed=0):

@@ -3,7 +3,7 @@
 import numpy as np
 
 from openad_gym.agents.scripted import ScriptedPolicy, gripper_to_world, pick_target
-from test_agents_toyenv import ToyTouchEnv
+from conftest import ToyTouchEnv
 
 
 def test_tool_frame_points_down_and_turns_with_yaw():

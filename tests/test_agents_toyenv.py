@@ -4,11 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-# Transitional re-export for test_evaluate.py and test_agents_scripted.py, which still import
-# these names from here; new tests take the conftest fixtures (toy_env_id, toy_hp, toy_env_cls).
-from conftest import (  # noqa: F401
-    TOY_CATEGORIES, TOY_ID, TOY_OTHER_ID, ToyTouchEnv, register_toy, write_toy_hyperparams,
-)
 
 
 def test_toy_env_passes_the_checkers(toy_env_cls):

@@ -19,7 +19,7 @@ from openad_gym.data.formats import OpenADDataset, read_affordancenet, read_open
 from openad_gym.objects.base import hard_from_soft
 from openad_gym.vocabulary import TRAIN_LABELS
 
-TOY = "test_data_toys:toy_object"
+TOY = "conftest:toy_object"
 SMALL_VIEW = ViewConfig(resolution=48, max_resolution=96)
 
 
@@ -103,7 +103,7 @@ def test_refuses_existing_out_and_overwrites(tmp_path):
 
 def test_failed_build_leaves_nothing(tmp_path):
     with pytest.raises(ValueError, match="cannot load object factory"):
-        build_dataset(_config(tmp_path / "ds", factory="test_data_toys:no_such_function"))
+        build_dataset(_config(tmp_path / "ds", factory="conftest:no_such_function"))
     assert list(tmp_path.iterdir()) == []
 
 

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 from openad_gym.data.clouds import ViewConfig, full_shape_cloud, object_view_model, partial_view_clouds
 from openad_gym.objects.base import hard_from_soft
 from openad_gym.objects.geometry import union_sdf
-from test_data_toys import toy_object
+from conftest import toy_object
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-# Transitional re-export for test_data_clouds.py, which still imports it from here; new tests
-# take the ``toy_object`` fixture of conftest.py.
-from conftest import toy_object as toy_object  # noqa: F401
 from openad_gym.vocabulary import TRAIN_LABELS
 
 

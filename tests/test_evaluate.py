@@ -12,7 +12,7 @@ from openad_gym.agents.evaluate import EvalSettings, evaluate, plan_episodes
 from openad_gym.agents.train import TrainSettings, train
 from openad_gym.envs.goals import synonym_goals, training_goals
 from openad_gym.vocabulary import CATEGORY_AFFORDANCES
-from test_agents_toyenv import TOY_CATEGORIES, TOY_ID, TOY_OTHER_ID, register_toy, write_toy_hyperparams
+from conftest import TOY_CATEGORIES, TOY_ID, TOY_OTHER_ID, register_toy, write_toy_hyperparams
 
 torch.set_num_threads(1)
 register_toy()

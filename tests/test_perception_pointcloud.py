@@ -17,8 +17,8 @@ from openad_gym.perception.pointcloud import (
     depth_to_points,
     frame_points,
     object_points,
-    world_to_frame,
 )
+from openad_gym.transforms import world_to_frame
 
 HALF = np.array([0.05, 0.08, 0.10])
 SCENE = f"""

@@ -8,14 +8,11 @@ and says why in its commit.
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from episode_record import RECORD, play  # noqa: E402
+from episode_record import RECORD, play
 
 RECORDS = json.loads(RECORD.read_text())
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from openad_gym.control.robot import HOME_Q, MAX_OPENING
-from openad_gym.envs.scene import CAMERA_NAME, Scene, SceneConfig, look_at_quat
+from openad_gym.envs.scene import CAMERA_NAME, Scene, SceneConfig
+from openad_gym.transforms import look_at_quat
 from openad_gym.objects.base import ObjectInstance, Part
 
 

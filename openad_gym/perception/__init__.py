@@ -1,5 +1,6 @@
 """openad_gym.perception: depth cameras (GL render and GL-free ray cast), depth to points,
-object crop, farthest point sampling, normalisation and a D435-like noise model."""
+object crop, farthest point sampling, normalisation and a D435-like noise model (frame
+transforms live in :mod:`openad_gym.transforms`)."""
 
 from openad_gym.perception.camera import (
     CameraIntrinsics,
@@ -10,19 +11,17 @@ from openad_gym.perception.camera import (
 )
 from openad_gym.perception.noise import DepthNoiseConfig, apply_depth_noise
 from openad_gym.perception.pointcloud import (
-    camera_to_world,
     crop_by_box,
     crop_by_mask,
     depth_to_points,
     frame_points,
     object_points,
-    world_to_frame,
 )
 from openad_gym.perception.sampling import farthest_point_sample, normalize_cloud, sample_indices
 
 __all__ = [
     "CameraIntrinsics", "DepthFrame", "RayCastDepthCamera", "RenderDepthCamera", "make_depth_camera",
-    "DepthNoiseConfig", "apply_depth_noise", "camera_to_world", "crop_by_box", "crop_by_mask",
-    "depth_to_points", "frame_points", "object_points", "world_to_frame", "farthest_point_sample",
+    "DepthNoiseConfig", "apply_depth_noise", "crop_by_box", "crop_by_mask",
+    "depth_to_points", "frame_points", "object_points", "farthest_point_sample",
     "normalize_cloud", "sample_indices",
 ]

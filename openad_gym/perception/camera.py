@@ -306,7 +306,7 @@ class RayCastDepthCamera(_DepthCameraBase):
             mujoco.mju_quat2Mat(rot, m.geom_quat[gid])
             R = rot.reshape(3, 3).copy()
             per_body.setdefault(int(m.geom_bodyid[gid]), []).append((gid, R, centre, half))
-        geoms, bodies, centres, halves = [], [], [], []  # per-geom boxes first (geom frames), then bodies'
+        geoms = []  # (geom id, box centre, box half extents) in that geom's frame
         for body, boxes in per_body.items():
             if len(boxes) > self.MERGE_GEOMS:  # one box around them all, in the frame of the first
                 g0, R0 = boxes[0][0], boxes[0][1]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from openad_gym.perception.camera import CameraIntrinsics, DepthFrame, _ray_table
-from openad_gym.transforms import camera_to_world, world_to_frame  # noqa: F401  (re-exported; one home)
+from openad_gym.transforms import camera_to_world
 
 
 def depth_to_points(
