@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import sys
 from typing import Any
 
 import gymnasium as gym
@@ -37,8 +36,8 @@ def env_keywords(env_id: str) -> dict[str, Any] | None:
     """The keywords ``gymnasium.make(env_id, ...)`` hands the env, with the defaults it uses.
 
     Read from the entry point's signature and the registered kwargs. An env whose ``__init__``
-    takes ``**kwargs`` declares them as an ``EnvConfig`` dataclass in its module (or a base
-    class's module; the OpenAD envs do); without one the keywords are unknown: ``None``.
+    takes ``**kwargs`` declares them as a dataclass in its ``config_class`` attribute (the OpenAD
+    envs do); without one the keywords are unknown: ``None``.
     Keywords without a default map to :data:`REQUIRED`.
     """
     spec = gym.spec(check_env_id(env_id))
@@ -59,8 +58,8 @@ def env_keywords(env_id: str) -> dict[str, Any] | None:
         elif p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY):
             found[name] = REQUIRED if p.default is inspect.Parameter.empty else p.default
     if open_ended:
-        config = _config_dataclass(creator)
-        if config is None:
+        config = getattr(creator, "config_class", None)
+        if not (isinstance(config, type) and dataclasses.is_dataclass(config)):
             return None
         for f in dataclasses.fields(config):
             if f.default is not dataclasses.MISSING:
@@ -71,15 +70,6 @@ def env_keywords(env_id: str) -> dict[str, Any] | None:
                 found.setdefault(f.name, REQUIRED)
     found.update(spec.kwargs or {})
     return found
-
-
-def _config_dataclass(creator: Any) -> type | None:
-    for klass in getattr(creator, "__mro__", (creator,)):
-        module = sys.modules.get(getattr(klass, "__module__", ""), None)
-        config = getattr(module, "EnvConfig", None)
-        if dataclasses.is_dataclass(config) and isinstance(config, type):
-            return config
-    return None
 
 
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:

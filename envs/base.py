@@ -73,11 +73,13 @@ class OpenADBaseEnv(gymnasium.Env):
     """The affordances this task can be scored on (``None``: all); goal sets are cut down to them."""
     has_grasp_primitive = False
     """Whether the task offers ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (Grasp does)."""
+    config_class = EnvConfig
+    """The dataclass of this env's ``gymnasium.make`` keywords (read by ``agents/envs.py``)."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.renderer = EnvRenderer(render_mode, (320, 240))  # validates render_mode first
         self.render_mode = render_mode
-        self.cfg = cfg = EnvConfig.from_kwargs(kwargs)
+        self.cfg = cfg = self.config_class.from_kwargs(kwargs)
         self.renderer.size, self.renderer.mask = cfg.render_size, cfg.render_mask
         self.scene_cfg = cfg.scene or SceneConfig()
         self.dt = self.scene_cfg.control_dt
@@ -259,16 +261,6 @@ class OpenADBaseEnv(gymnasium.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
-
-    def _check_action(self, action) -> np.ndarray:
-        return self.control.check(action)
-
-    def _drive(self, target: np.ndarray, yaw: float | None, opening: float) -> None:
-        """One control period toward a tool-centre target (world), yaw and gripper opening (m)."""
-        self.control.drive(self.scene, target, yaw, opening)
-
-    def _check_failure(self) -> str | None:
-        return self.failures.check(self.scene)
 
     # Reading the sim ---------------------------------------------------------------------------
     def _read_contacts(self) -> Contacts:

@@ -90,7 +90,7 @@ def test_reach_is_what_the_controller_reaches():
         env.reset(seed=0, options={"category": "Mug"})
         target = np.array([r * math.cos(0.4), r * math.sin(0.4), 0.08])
         for _ in range(150):
-            env._drive(target, None, 0.08)
+            env.control.drive(env.scene, target, None, 0.08)
         return float(np.linalg.norm(env.scene.tcp_pos - target))
 
     assert error_at(REACH - 0.03) < 0.003
