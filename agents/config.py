@@ -37,6 +37,13 @@ _RUN_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "eval
              "eval_episodes", "checkpoint_freq", "vec_env")
 
 
+def check_int(value: Any, name: str, low: int = 1) -> int:
+    """Return ``value`` if it is an integer >= ``low``; else a ValueError naming ``name`` and the value."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return value
+
+
 @dataclass
 class AlgoConfig:
     """One algorithm's settings for one env, as read from the env's hyperparameter file."""
@@ -58,9 +65,7 @@ class AlgoConfig:
         """Return ``self`` if its run settings are usable; else a ValueError naming the bad one."""
         prefix = f"{where}: " if where else ""
         for name in ("n_envs", "n_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{prefix}{name} must be an integer >= 1, got {value!r}")
+            check_int(getattr(self, name), f"{prefix}{name}")
         if self.vec_env not in ("dummy", "subproc"):
             raise ValueError(f"{prefix}vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
         if not isinstance(self.env_kwargs, dict):

@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
+from openad_gym.agents.config import check_int
 from openad_gym.agents.envs import REQUIRED, check_env_id, env_keywords, make_env
 from openad_gym.agents.policies import make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
@@ -65,12 +66,9 @@ class EvalSettings:
 
     def check(self) -> None:
         """Raise a ValueError naming the first bad setting."""
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
-            raise ValueError(f"episodes (--episodes) must be an integer >= 1, got {self.episodes!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed (--seed) must be an integer >= 0, got {self.seed!r}")
-        if isinstance(self.video, bool) or not isinstance(self.video, int) or self.video < 0:
-            raise ValueError(f"video (--video) must be an integer >= 0, got {self.video!r}")
+        check_int(self.episodes, "episodes (--episodes)")
+        check_int(self.seed, "seed (--seed)", low=0)
+        check_int(self.video, "video (--video)", low=0)
         if not self.perceptions:
             raise ValueError(f"no perception mode given (--perception); use one or more of {', '.join(PERCEPTIONS)}")
         for p in self.perceptions:
@@ -115,8 +113,6 @@ def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int,
     can reach them (envs/goals.py ``UNREACHABLE``), are left out of the plan. The draw rules are
     the env's own (:class:`~openad_gym.envs.sampler.EpisodeSampler`).
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
     sampler = EpisodeSampler(goals, tuple(categories), task_affordances, "this env", require_drawable=False)
     return sampler.plan(episodes, seed)
 

@@ -37,7 +37,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
-from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, load_algo_config
+from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
 from openad_gym.agents.wrappers import RecoverEnvErrors
@@ -74,19 +74,12 @@ class TrainSettings:
                            ("eval_episodes", "--eval-episodes"), ("checkpoint_freq", "--checkpoint-freq")):
             value = getattr(self, name)
             if value is not None:
-                check_positive_int(value, f"{name} ({flag})")
-        check_positive_int(self.torch_threads, "torch_threads (--threads)")
+                check_int(value, f"{name} ({flag})")
+        check_int(self.torch_threads, "torch_threads (--threads)")
         if self.vec_env is not None and self.vec_env not in ("dummy", "subproc"):
             raise ValueError(f"vec_env (--vec-env) must be 'dummy' or 'subproc', got {self.vec_env!r}")
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs (--env-kwargs) must be a dict, got {self.env_kwargs!r}")
-
-
-def check_positive_int(value: Any, name: str) -> int:
-    """Return ``value`` if it is an integer >= 1; else a ValueError naming ``name`` and the value."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    return value
 
 
 def check_seed(seed: Any, name: str = "seed (--seed)") -> int:

@@ -193,7 +193,7 @@ class AffordanceDetector:
     # inference ---------------------------------------------------------------------------
     def label_embeddings(self, labels: str | Sequence[str]) -> torch.Tensor:
         """(m, D) embeddings of ``labels`` on the model's device, cached per label list (the
-        ``LABEL_CACHE_SIZE`` most recently used lists). A str is a comma-separated list."""
+        ``LABEL_CACHE_SIZE`` most recently used lists). A bare str is one phrase."""
         key = tuple(check_phrases(labels))
         emb = self._label_cache.get(key)
         if emb is None:

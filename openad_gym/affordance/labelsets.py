@@ -25,7 +25,7 @@ from openad_gym.vocabulary import SYNONYM_LABELS, TRAIN_LABELS, affordance_index
 @dataclass(frozen=True)
 class LabelSet:
     """Phrases and, for each, the index of its training class in ``TRAIN_LABELS``. ``phrases``
-    may be given as one comma-separated str (``"grasp, pour"``), as everywhere labels are taken."""
+    is a list, or one str for one phrase, as everywhere labels are taken (:func:`check_phrases`)."""
 
     name: str
     phrases: tuple[str, ...]

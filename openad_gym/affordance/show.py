@@ -51,7 +51,7 @@ def _scatter(ax, pts: np.ndarray, colors, title: str, **kw) -> None:
 
 def render_heatmaps(det: AffordanceDetector, category: str, labels: str | list[str], out: str | Path,
                     seed: int = 0, n: int = 2048, partial: bool = False, growing: bool = True) -> Path:
-    """Write the PNG figure; returns its path. ``labels``: a list, or a comma-separated str."""
+    """Write the PNG figure; returns its path. ``labels``: a list, or one str for one phrase."""
     labels = check_phrases(labels)
     import matplotlib
 
