@@ -11,7 +11,7 @@ Measures, in one run on the same machine:
 3. one 16 x 2048 training step (forward, weighted NLL, backward, Adam) of the fast net;
 4. with ``--release-step``, the same training step of the release's configuration (slow).
 
-Targets (issue 3): (1) <= 60 ms, (3) <= 4 s on 2 threads; design.md anchors: release forward
+Targets (issue 3): (1) <= 60 ms, (3) <= 4 s on 2 threads; measured before the code existed: release forward
 356 ms, release step 25-30 s.
 """
 

@@ -1,6 +1,6 @@
 """The affordance vocabulary shared by every layer: label lists, synonyms, category table.
 
-The orders here are the OpenAD release's (design.md section 3); index ``i`` of ``TRAIN_LABELS``
+The orders here are the OpenAD release's (its label and synonym lists); index ``i`` of ``TRAIN_LABELS``
 and ``SYNONYM_LABELS`` name the same class, and ``none`` (background) is always last.
 """
 
