@@ -22,6 +22,32 @@ SYNONYM_LABELS: tuple[str, ...] = (
 )
 """OpenAD's open-vocabulary test list: one synonym per class, same order as ``TRAIN_LABELS``."""
 
+DEV_PARAPHRASES: dict[str, tuple[str, ...]] = {
+    "grasp": ("grip", "hold in the hand", "clutch"),
+    "contain": ("store things in", "fill", "put things inside"),
+    "lift": ("pick up", "hoist", "carry"),
+    "openable": ("open", "uncover", "be opened"),
+    "layable": ("lie down", "lie on", "sleep on"),
+    "sittable": ("sit", "sit on", "be seated"),
+    "support": ("hold up", "prop up", "put things on"),
+    "wrap_grasp": ("hold around", "close the hand around", "encircle"),
+    "pourable": ("empty out", "decant", "tip out liquid"),
+    "move": ("shift", "relocate", "slide along"),
+    "display": ("show", "look at", "show a picture"),
+    "pushable": ("shove", "nudge", "thrust"),
+    "pull": ("tug", "yank", "draw toward you"),
+    "listen": ("listen to", "play sound", "listen to music"),
+    "wear": ("put on", "don", "wear on the head"),
+    "press": ("tap", "type on", "click"),
+    "cut": ("trim", "chop", "carve"),
+    "stab": ("pierce", "poke", "puncture"),
+    "none": ("nothing", "no function"),
+}
+"""Our own development paraphrases, 2-3 per training class, written for this project and kept
+apart from OpenAD's synonyms (no phrase of ``SYNONYM_LABELS`` appears here). Text encoders,
+label prompts and temperatures are selected on this list (``--labels dev``); the synonyms stay
+a test set, used only to report. Neither list is ever trained on."""
+
 NUM_CLASSES = len(TRAIN_LABELS)
 NONE_INDEX = TRAIN_LABELS.index(NONE_LABEL)
 

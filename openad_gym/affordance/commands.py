@@ -11,7 +11,7 @@ from openad_gym.affordance.augment import ROTATIONS, AugmentConfig
 from openad_gym.affordance.backbones import BACKBONES
 from openad_gym.affordance.dataset import TASKS
 from openad_gym.affordance.model import HEADS, TEMPERATURES
-from openad_gym.affordance.text import TEXT_ENCODERS
+from openad_gym.affordance.text import PROMPT_SETS, TEXT_ENCODERS
 
 INTERRUPTED = 130
 """Exit code of a training stopped by SIGINT / SIGTERM (its last.pt resumes it), as ``openad-gym train``."""
@@ -29,6 +29,8 @@ def _add_train_options(p: argparse.ArgumentParser) -> None:
     d("--backbone", choices=BACKBONES, default="fast")
     d("--text-encoder", choices=TEXT_ENCODERS, default="minilm")
     d("--text-encoder-path", default=None, help="local folder of the text encoder's weights")
+    d("--prompts", default="plain",
+      help=f"label templates: a set name ({', '.join(PROMPT_SETS)}) or one template with {{}}")
     d("--temperature", choices=TEMPERATURES, default="raw")
     d("--epochs", type=int, default=200)
     d("--batch-size", type=int, default=16)
@@ -57,7 +59,7 @@ def _train_config(args: argparse.Namespace, head: str = "openad"):
         else AugmentConfig(rotation=args.rotation)
     return TrainConfig(
         data=args.data, out=args.out, task=args.task, backbone=args.backbone, text_encoder=args.text_encoder,
-        text_encoder_path=args.text_encoder_path, head=getattr(args, "head", head), temperature=args.temperature,
+        text_encoder_path=args.text_encoder_path, prompts=args.prompts, head=getattr(args, "head", head), temperature=args.temperature,
         epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, weight_decay=args.weight_decay,
         lr_step_epochs=args.lr_step_epochs, npoints=args.npoints, augment=aug, seed=args.seed,
         exclude_categories=tuple(args.exclude_categories), max_minutes=args.max_minutes,

@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 from openad_gym.affordance.checkpoint import model_from_checkpoint, read_checkpoint
 from openad_gym.affordance.model import OpenADModel
 from openad_gym.affordance.pointops import farthest_point_sample
-from openad_gym.affordance.text import LRUCache, TextEncoder, check_phrases, shared_text_encoder
+from openad_gym.affordance.text import LRUCache, TextEncoder, check_phrases, embed_labels, shared_text_encoder
 from openad_gym.perception.sampling import cloud_frame
 from openad_gym.vocabulary import TRAIN_LABELS
 
@@ -198,7 +198,7 @@ class AffordanceDetector:
         key = tuple(check_phrases(labels))
         emb = self._label_cache.get(key)
         if emb is None:
-            emb = self.text_encoder.encode(list(key)).to(self.device)
+            emb = embed_labels(self.text_encoder, list(key), self.model.cfg.prompts).to(self.device)
             self._label_cache.put(key, emb)
         return emb
 

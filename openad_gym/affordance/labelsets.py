@@ -1,4 +1,4 @@
-"""Label sets for evaluation: the closed set, OpenAD's synonyms, or phrases from a file.
+"""Label sets for evaluation: the closed set, OpenAD's synonyms, our dev paraphrases, or a file.
 
 A label set is a list of phrases, each mapped to one training class; a point predicted as a
 phrase counts as that phrase's class. A class may have several phrases (the argmax runs over all
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from openad_gym.affordance.text import check_phrases
-from openad_gym.vocabulary import SYNONYM_LABELS, TRAIN_LABELS, affordance_index
+from openad_gym.vocabulary import DEV_PARAPHRASES, SYNONYM_LABELS, TRAIN_LABELS, affordance_index
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,10 @@ def _from_mapping(name: str, mapping: dict) -> LabelSet:
     return LabelSet(name, tuple(phrases), tuple(classes))
 
 
+DEV = _from_mapping("dev", DEV_PARAPHRASES)
+"""Our development paraphrases (selection only; see ``vocabulary.DEV_PARAPHRASES``)."""
+
+
 def read_label_file(path: str | Path) -> LabelSet:
     """A label set from a JSON or text file (formats in the module docstring)."""
     path = Path(path)
@@ -99,9 +103,12 @@ def read_label_file(path: str | Path) -> LabelSet:
 
 
 def resolve_label_set(spec: str) -> LabelSet:
-    """``closed``, ``open`` or a path to a label file."""
+    """``closed``, ``open`` (OpenAD's synonyms), ``dev`` (our development paraphrases) or a path
+    to a label file."""
     if spec == "closed":
         return CLOSED
     if spec == "open":
         return OPEN
+    if spec == "dev":
+        return DEV
     return read_label_file(spec)

@@ -32,9 +32,16 @@ def weighted_nll(logits: torch.Tensor, target: torch.Tensor, weights: torch.Tens
     return F.nll_loss(F.log_softmax(logits, dim=1), target, weight=weights)
 
 
-def embedding_regression(point_emb: torch.Tensor, text: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """ZSLPC-style loss: mean squared error between each unit point embedding (B, D, N) and the
-    unit text embedding (m, D) of its target class (B, N)."""
+def embedding_regression(point_emb: torch.Tensor, text: torch.Tensor, target: torch.Tensor,
+                         weights: torch.Tensor | None = None) -> torch.Tensor:
+    """ZSLPC-style loss: squared error between each unit point embedding (B, D, N) and the unit
+    text embedding (m, D) of its target class (B, N), averaged over points with the same class
+    weighting as :func:`weighted_nll` (sum of w_{y_i} * err_i over the sum of w_{y_i}); no
+    ``weights`` is the plain mean."""
     p = F.normalize(point_emb, dim=1).transpose(1, 2)  # (B, N, D)
     t = F.normalize(text, dim=1)[target]  # (B, N, D)
-    return ((p - t) ** 2).sum(-1).mean()
+    err = ((p - t) ** 2).sum(-1)
+    if weights is None:
+        return err.mean()
+    w = weights.to(err.dtype)[target]
+    return (w * err).sum() / w.sum()

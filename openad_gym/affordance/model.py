@@ -28,12 +28,12 @@ from torch import nn
 from torch.nn import functional as F
 
 from openad_gym.affordance.backbones import BACKBONES, build_backbone
-from openad_gym.affordance.text import TEXT_ENCODERS
+from openad_gym.affordance.text import TEXT_ENCODERS, check_prompts
 from openad_gym.vocabulary import NUM_CLASSES
 
 HEADS: tuple[str, ...] = ("openad", "zslpc", "linear")
 TEMPERATURES: tuple[str, ...] = ("raw", "exp")
-TEXT_DIMS: dict[str, int] = {"minilm": 384, "clip": 512, "bert": 768}
+TEXT_DIMS: dict[str, int] = {"minilm": 384, "mpnet": 768, "clip": 512, "bert": 768}
 
 
 @dataclass
@@ -47,8 +47,11 @@ class ModelConfig:
     temperature: str = "raw"
     num_classes: int = NUM_CLASSES
     npoints: int = 2048
+    prompts: tuple[str, ...] = ("{}",)
+    """Label templates: every label is read through each and the unit embeddings averaged."""
 
     def __post_init__(self) -> None:
+        self.prompts = check_prompts(tuple(self.prompts) if not isinstance(self.prompts, str) else self.prompts)
         if self.backbone not in BACKBONES:
             raise ValueError(f"unknown backbone {self.backbone!r}; choose one of {', '.join(BACKBONES)}")
         if self.text_encoder not in TEXT_ENCODERS:

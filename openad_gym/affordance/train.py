@@ -43,7 +43,7 @@ from openad_gym.affordance.evaluate import evaluate_split
 from openad_gym.affordance.labelsets import CLOSED, OPEN
 from openad_gym.affordance.loss import class_weights, embedding_regression, weighted_nll
 from openad_gym.affordance.model import TEXT_DIMS, ModelConfig, OpenADModel
-from openad_gym.affordance.text import shared_text_encoder
+from openad_gym.affordance.text import check_prompts, embed_labels, shared_text_encoder
 from openad_gym.vocabulary import TRAIN_LABELS
 
 
@@ -58,6 +58,7 @@ class TrainConfig:
     backbone: str = "fast"
     text_encoder: str = "minilm"
     text_encoder_path: str | None = None
+    prompts: tuple[str, ...] = ("{}",)
     head: str = "openad"
     temperature: str = "raw"
     epochs: int = 200
@@ -85,6 +86,7 @@ class TrainConfig:
         if isinstance(self.augment, dict):
             self.augment = AugmentConfig(**self.augment)
         self.exclude_categories = tuple(self.exclude_categories)
+        self.prompts = check_prompts(self.prompts if isinstance(self.prompts, str) else tuple(self.prompts))
         for name in ("epochs", "batch_size", "lr_step_epochs", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -113,7 +115,8 @@ class TrainConfig:
     def model_config(self) -> ModelConfig:
         return ModelConfig(backbone=self.backbone, text_encoder=self.text_encoder,
                            text_dim=TEXT_DIMS[self.text_encoder] if self.text_encoder in TEXT_DIMS else 1,
-                           head=self.head, temperature=self.temperature, npoints=self.npoints)
+                           head=self.head, temperature=self.temperature, npoints=self.npoints,
+                           prompts=self.prompts)
 
     def lr_at(self, epoch: int) -> float:
         """Step schedule: lr * gamma^(epoch // step), floored at lr_min."""
@@ -131,7 +134,7 @@ class TrainingObjective(nn.Module):
 
     def forward(self, xyz: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         if self.model.cfg.head == "zslpc":
-            return embedding_regression(self.model.point_embeddings(xyz), self.text, target)
+            return embedding_regression(self.model.point_embeddings(xyz).float(), self.text, target, self.weights)
         return weighted_nll(self.model(xyz, self.text).float(), target, self.weights)
 
 
@@ -219,7 +222,7 @@ def train(cfg: TrainConfig) -> dict:
     if cfg.head != "linear":
         encoder = shared_text_encoder(cfg.text_encoder, cfg.text_encoder_path)
         mcfg.text_dim = encoder.dim
-        text = encoder.encode(list(TRAIN_LABELS))
+        text = embed_labels(encoder, list(TRAIN_LABELS), cfg.prompts)
     torch.manual_seed(cfg.seed)
     model = OpenADModel(mcfg).to(device)
     objective = TrainingObjective(model, text.to(device), class_weights(counts).to(device)).to(device)
@@ -231,8 +234,9 @@ def train(cfg: TrainConfig) -> dict:
     if last.is_file():
         state = read_checkpoint(last)
         saved = state["train_config"]
-        for key in ("backbone", "text_encoder", "head", "task", "seed", "batch_size", "npoints"):
-            if saved.get(key) != getattr(cfg, key):
+        for key in ("backbone", "text_encoder", "head", "task", "seed", "batch_size", "npoints", "prompts"):
+            mine = list(cfg.prompts) if key == "prompts" else getattr(cfg, key)
+            if saved.get(key, ["{}"] if key == "prompts" else None) != mine:
                 raise ValueError(f"cannot resume {last}: it was trained with {key}={saved.get(key)!r}, "
                                  f"this run asks for {getattr(cfg, key)!r} (use another --out)")
         model.load_state_dict(state["state_dict"])
