@@ -1,4 +1,4 @@
-"""``openad-gym detector train | eval | show | table``."""
+"""``openad-gym detector train | eval | show | table | text-compare | card``."""
 
 from __future__ import annotations
 
@@ -112,6 +112,24 @@ def add_commands(subparsers) -> None:
     tb.add_argument("--split", default="test")
     tb.set_defaults(func=run_table_cmd)
 
+    tc = sub.add_parser("text-compare", help="text encoders x label prompts on label retrieval (text side only)")
+    tc.add_argument("--encoders", type=_csv, default=list(TEXT_ENCODERS),
+                    help=f"comma list of {', '.join(TEXT_ENCODERS)} (those whose weights are not found are skipped)")
+    tc.add_argument("--prompt-sets", type=_csv, default=list(PROMPT_SETS),
+                    help=f"comma list of {', '.join(PROMPT_SETS)}")
+    tc.add_argument("--out", default="assets/detector/text", help="folder of text_compare.json / text_compare.md")
+    tc.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    tc.set_defaults(func=run_text_compare)
+
+    cd = sub.add_parser("card", help="write (or --check) the model card's facts block from a checkpoint")
+    cd.add_argument("checkpoint", metavar="CHECKPOINT", help="a detector .pt file, or 'default'")
+    cd.add_argument("--card", required=True, help="the model card (Markdown); the block between "
+                                                  "<!-- facts:begin --> and <!-- facts:end --> is replaced")
+    cd.add_argument("--check", action="store_true", help="change nothing; exit 1 listing the differences")
+    cd.add_argument("--data", default=None, help="data folder to count training clouds in (default: the "
+                                                 "checkpoint's own)")
+    cd.set_defaults(func=run_card)
+
 
 def run_train(args: argparse.Namespace) -> int:
     from openad_gym.affordance.train import train
@@ -173,4 +191,42 @@ def run_table_cmd(args: argparse.Namespace) -> int:
         print(f"openad-gym: interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
         return INTERRUPTED
     print(md)
+    return 0
+
+
+def run_text_compare(args: argparse.Namespace) -> int:
+    import torch
+
+    from openad_gym.affordance.text_compare import compare_text_encoders, render_markdown, write_results
+
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ValueError(f"--threads must be >= 1, got {args.threads}")
+        torch.set_num_threads(args.threads)
+    result = compare_text_encoders(args.encoders, args.prompt_sets)
+    if not result.rows:
+        raise FileNotFoundError("no text encoder could be loaded: " + "; ".join(f"{n}: {r}" for n, r in
+                                                                               result.skipped.items()))
+    js, md = write_results(result, args.out)
+    print(render_markdown(result))
+    print(f"wrote {js} and {md}")
+    return 0
+
+
+def run_card(args: argparse.Namespace) -> int:
+    from openad_gym.affordance.card import check_card, update_card
+    from openad_gym.affordance.detector import default_checkpoint_path
+
+    ckpt = default_checkpoint_path() if args.checkpoint == "default" else Path(args.checkpoint)
+    if args.check:
+        diffs = check_card(args.card, ckpt, args.data)
+        if diffs:
+            print(f"{args.card} does not match {ckpt}:")
+            for d in diffs:
+                print(f"  {d}")
+            return 1
+        print(f"{args.card} matches {ckpt}")
+        return 0
+    changed = update_card(args.card, ckpt, args.data)
+    print(f"{'updated' if changed else 'already up to date:'} {args.card}")
     return 0

@@ -320,6 +320,7 @@ def train(cfg: TrainConfig) -> dict:
             if scores["closed_mIoU"] > best:
                 best, best_epoch = scores["closed_mIoU"], epoch
                 save_checkpoint(out / "best.pt", _slim(model, cfg, {**meta_base, "epoch": epoch, "val": scores,
+                                                                     "steps": epoch * len(batches) + done_steps,
                                                                      "elapsed_s": time.time() - t0}))
             # the mean over the whole epoch, steps before a resume included (as an unbroken run logs it)
             row = {"epoch": epoch, "lr": cfg.lr_at(epoch), "train_loss": loss_sum / loss_count if loss_count else "",
