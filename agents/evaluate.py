@@ -12,7 +12,6 @@ change. ``--force`` runs it anyway (the observation-space check still applies).
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -26,7 +25,7 @@ from tqdm import tqdm
 from openad_gym.agents.config import check_int
 from openad_gym.agents.envs import REQUIRED, check_env_id, env_keywords, make_env
 from openad_gym.agents.policies import make_policy, shipped_policy_dir
-from openad_gym.agents.policy_io import read_meta, resolve_policy_dir
+from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, read_meta, resolve_policy_dir, same_value
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
 from openad_gym.envs.goals import UNREACHABLE, Goal, resolve_goal_set
@@ -34,15 +33,6 @@ from openad_gym.envs.sampler import EpisodePlan, EpisodeSampler, plan_options
 from openad_gym.vocabulary import CATEGORIES
 
 PERCEPTIONS = ("detector", "oracle")
-
-EVALUATION_KEYWORDS: frozenset[str] = frozenset({
-    "perception", "checkpoint", "detector", "label_set",  # how the goal region is perceived
-    "goal_set", "categories",                              # which goals / objects are drawn
-    "render_mode", "render_size", "render_mask",          # what is recorded
-})
-"""Env keywords that are the evaluator's choice: they may differ from the policy's ``policy.json``.
-Every other keyword (``obs_mode``, ``control_mode``, ``reward_mode``, ...) can change the
-observation or action space or the task, so it must match what the policy was trained with."""
 
 
 @dataclass
@@ -200,7 +190,8 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
         # an env error ends that episode as a failure (info["failure"] says "env_error: ...")
         env = RecoverEnvErrors(make_env(s.env_id, kwargs))
         try:
-            policy = policy_factory(env) if policy_factory else make_policy(s.policy, env, s.env_id, s.seed)
+            policy = (policy_factory(env) if policy_factory
+                      else make_policy(s.policy, env, s.env_id, s.seed, force=s.force))
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env),
                                   env_unreachable(env))
             bar = tqdm(plans, desc=f"{s.env_id} {policy.name[:30]} / {perception}", disable=not s.progress_bar)
@@ -264,7 +255,7 @@ def check_policy_env(meta: dict[str, Any], env_id: str, env_kwargs: dict[str, An
             if defaults is None:
                 defaults = env_keywords(env_id) or {}
             was, how = defaults.get(key, REQUIRED), " (the env's default)"
-        if was is REQUIRED or not _same_value(was, env_kwargs[key]):
+        if was is REQUIRED or not same_value(was, env_kwargs[key]):
             told = "without it" if was is REQUIRED else f"with {key}={was!r}{how}"
             problems.append(
                 f"policy {where} was trained {told}, but --env-kwargs sets {key}={env_kwargs[key]!r}; "
@@ -276,14 +267,6 @@ def check_policy_env(meta: dict[str, Any], env_id: str, env_kwargs: dict[str, An
         raise ValueError(problems[0] + " (or pass --force to run it anyway)")
     for problem in problems:
         print(f"warning: {problem}; running it anyway (--force)", file=sys.stderr)
-
-
-def _same_value(a: Any, b: Any) -> bool:
-    """Equal once both are JSON (tuples and lists alike, as policy.json stores them)."""
-    try:
-        return json.loads(json.dumps(a, default=str)) == json.loads(json.dumps(b, default=str))
-    except (TypeError, ValueError):
-        return a == b
 
 
 def policy_env_kwargs(spec: str, env_id: str) -> dict[str, Any]:

@@ -1,7 +1,17 @@
 """Policies the evaluator can run: a trained SB3 policy folder, the scripted baseline, random.
 
 Every policy has ``name``, ``reset(env, obs, info)`` (called after each ``env.reset``) and
-``act(obs) -> action``. ``make_policy`` resolves the ``--policy`` argument of ``evaluate``.
+``act(obs) -> action``. ``make_policy`` resolves the ``--policy`` argument of ``evaluate``;
+``load_policy(folder, env)`` is the same for your own loop::
+
+    env = gymnasium.make("OpenADGrasp-v0")          # the shipped policy's configuration
+    policy = load_policy("default", env)              # or a policy folder
+    obs, info = env.reset(seed=0)
+    policy.reset(env, obs, info)
+    obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+
+A trained policy is refused (ValueError naming the keyword, the policy's value and the env's) in
+an env whose id or task keywords differ from its ``policy.json`` (``policy_io.check_env_matches``).
 """
 
 from __future__ import annotations
@@ -14,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from openad_gym.agents.config import algo_class
-from openad_gym.agents.policy_io import MODEL_FILE, load_vecnormalize, read_meta, resolve_policy_dir
+from openad_gym.agents.policy_io import MODEL_FILE, check_env_matches, load_vecnormalize, read_meta, resolve_policy_dir
 
 POLICY_SPECS = ("default", "scripted", "random")
 
@@ -58,7 +68,7 @@ class SB3Policy:
     """A trained policy folder (model + normalisation statistics), acting deterministically."""
 
     def __init__(self, path: Path | str, observation_space: spaces.Space | None = None,
-                 label: str | None = None):
+                 label: str | None = None, action_space: spaces.Space | None = None):
         self.path = resolve_policy_dir(path)
         self.meta = read_meta(self.path)
         algo = str(self.meta.get("algo", "ppo")).lower()
@@ -71,6 +81,10 @@ class SB3Policy:
         self.name = label or f"{algo}:{self.path}"
         if observation_space is not None:
             check_same_space(self.model.observation_space, observation_space, self.path)
+        trained = getattr(self.model.action_space, "shape", None)
+        if action_space is not None and trained != action_space.shape:
+            raise ValueError(f"policy {self.path} acts with shape {trained}, but this env takes actions of shape "
+                             f"{action_space.shape} (check control_mode / grasp_approach)")
 
     def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
         pass
@@ -113,8 +127,12 @@ def shipped_policy_dir(env_id: str) -> Path:
     return Path(openad_gym.assets.__file__).parent / "policies" / env_id
 
 
-def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0) -> Policy:
-    """Resolve ``default`` (shipped), ``scripted``, ``random`` or a policy path for ``env``."""
+def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool = False) -> Policy:
+    """Resolve ``default`` (shipped), ``scripted``, ``random`` or a policy path for ``env``.
+
+    A trained policy must match ``env`` (:func:`~openad_gym.agents.policy_io.check_env_matches`)
+    unless ``force`` (``evaluate --force``, which has warned already).
+    """
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec == "scripted":
@@ -128,9 +146,22 @@ def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0) -> Policy:
                 f"no shipped policy for {env_id} (expected {path / MODEL_FILE}); train one with "
                 f"`openad-gym train --env {env_id}` and pass its folder to --policy"
             )
-        return SB3Policy(path, env.observation_space, label=f"shipped PPO ({env_id})")
+        if not force:
+            check_env_matches(read_meta(path), env, where=path)
+        return SB3Policy(path, env.observation_space, label=f"shipped PPO ({env_id})", action_space=env.action_space)
+    if not force:
+        check_env_matches(read_meta(resolve_policy_dir(spec)), env, where=spec)
     from openad_gym.agents.rllib_policy import RLlibPolicy, is_rllib_checkpoint
 
     if is_rllib_checkpoint(spec):  # openad-gym train --backend rllib
         return RLlibPolicy(spec, env.observation_space)
-    return SB3Policy(spec, env.observation_space)
+    return SB3Policy(spec, env.observation_space, action_space=env.action_space)
+
+
+def load_policy(path: Path | str, env: gym.Env) -> Policy:
+    """A trained policy folder (or ``"default"``: the shipped policy of ``env``'s id), ready to act
+    in ``env``; a ValueError names the first keyword where ``env`` differs from its ``policy.json``."""
+    env_id = getattr(env.spec, "id", None)
+    if str(path) == "default" and env_id is None:
+        raise ValueError("load_policy('default', env) needs an env made by gymnasium.make (env.spec names its id)")
+    return make_policy(str(path), env, env_id)

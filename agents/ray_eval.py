@@ -169,6 +169,7 @@ class WorkerSpec:
     policy_blob: Any = None            # ray.ObjectRef of pack_folder(policy folder), or None
     driver_node: str = ""              # the driver's Ray node id: workers there use policy_abs
     policy_factory: Callable[[Any], Any] | None = None
+    force: bool = False                # evaluate --force: run a policy on another env than its own
 
 
 class EpisodeWorker:
@@ -212,7 +213,7 @@ class EpisodeWorker:
                 policy = s.policy_factory(env)
             else:
                 here = self._policy_spec()
-                policy = make_policy(here, env, s.env_id, s.seed)
+                policy = make_policy(here, env, s.env_id, s.seed, force=s.force)
                 if here != s.policy:  # name it as the local run would
                     policy.name = policy.name.replace(_folder_text(here), _folder_text(s.policy))
             self._made[perception] = (env, policy)
@@ -301,7 +302,7 @@ def run_on_ray(s: Any, goals: list[Goal], trained_kwargs: dict[str, Any],
         blob = ray.put(pack_folder(folder)) if folder is not None else None
         absolute = str(Path(s.policy).resolve()) if folder is not None else None
         spec = WorkerSpec(s.env_id, s.policy, s.seed, kwargs, absolute, blob,
-                          ray.get_runtime_context().get_node_id(), policy_factory)
+                          ray.get_runtime_context().get_node_id(), policy_factory, bool(getattr(s, "force", False)))
         cpus = cluster_cpus()
         wanted = getattr(s, "ray_workers", None) or cpus
         if wanted > cpus:  # a worker takes one CPU: more would wait for CPUs the cluster does not have

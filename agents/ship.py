@@ -18,8 +18,8 @@ from openad_gym.atomic import atomic_dir, write_json, write_text
 
 
 def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: list[dict[str, Any]],
-              notes: str = "") -> str:
-    """The markdown card of a shipped policy."""
+              notes: str = "", policy: str = "default") -> str:
+    """The markdown card of a shipped policy (``policy``: how ``--policy`` names it)."""
     lines = [
         f"# Shipped policy: {env_id} ({meta.get('algo', 'ppo').upper()})", "",
         "| what | value |", "|---|---|",
@@ -38,9 +38,25 @@ def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: lis
                      f"[{100 * e['ci_low']:.1f}, {100 * e['ci_high']:.1f}] | {e['mean_length']:.1f} |")
     lines += ["", "Evaluation command: `" + " ".join(str(e.get("command", "")) for e in evals[:1]) + "` (and the "
               "same with the other goal sets / perception modes).", ""]
+    lines += ["## Use it", "", f"`openad-gym evaluate --env {env_id} --policy {policy}`, or in your own loop "
+              f'`load_policy("{policy}", {make_line(env_id, meta.get("env_kwargs", {}))})` '
+              "(`openad_gym.agents.policies`; an env whose keywords differ from `policy.json` is refused by name).",
+              ""]
     if notes:
         lines += ["## Notes", "", notes, ""]
     return "\n".join(lines)
+
+
+def make_line(env_id: str, env_kwargs: dict[str, Any]) -> str:
+    """``gymnasium.make(...)`` of the env a policy trained with these ``env_kwargs`` runs in: the
+    keywords that differ from the id's defaults (none for a shipped policy), evaluation keywords apart."""
+    from openad_gym.agents.envs import env_keywords
+    from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, same_value
+
+    defaults = env_keywords(env_id) or {}
+    extra = [f", {k}={v!r}" for k, v in sorted(env_kwargs.items())
+             if k not in EVALUATION_KEYWORDS and not (k in defaults and same_value(defaults[k], v))]
+    return f'gymnasium.make("{env_id}"{"".join(extra)})'
 
 
 def overall_rows(summary_path: Path | str, goals: str, command: str = "") -> list[dict[str, Any]]:
@@ -65,5 +81,6 @@ def ship_policy(policy: Path | str, env_id: str, run_dir: Path | str, evals: lis
                 "scores": [{k: e[k] for k in ("goals", "perception", "n", "successes", "rate", "ci_low", "ci_high")}
                            for e in evals]}
         write_json(tmp / META_FILE, {**meta, "card": card})
-        write_text(tmp / "card.md", card_text(env_id, meta, run, evals, notes))
+        write_text(tmp / "card.md", card_text(env_id, meta, run, evals, notes,
+                                              policy="default" if dest == shipped_policy_dir(env_id) else str(dest)))
     return dest

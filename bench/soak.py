@@ -29,6 +29,10 @@ from openad_gym.vocabulary import CATEGORIES
 
 CONFIGS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(
     ("OpenADTouch-v0", "OpenADGrasp-v0"), ("detector", "oracle"), ("state", "pointcloud")))
+SOAK_KWARGS: dict[str, dict] = {"OpenADGrasp-v0": {"control_mode": "pd_ee_delta_pos"}}
+"""Keywords beyond the configuration: Grasp's control mode as ``bench/results/soak_250k.json``
+measured it (the env's default then; the default is now the grasp primitive, whose random
+triggers would run up to 38 control periods in one step)."""
 
 
 def rss_mb() -> float:
@@ -44,7 +48,8 @@ def _finite(obs: dict) -> bool:
 
 def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progress: bool = True) -> dict:
     """Run ``steps`` random-action steps over ``configs``; returns the counts and memory figures."""
-    envs = [gym.make(env_id, perception=perception, obs_mode=obs_mode, categories=CATEGORIES, goal_set="all")
+    envs = [gym.make(env_id, perception=perception, obs_mode=obs_mode, categories=CATEGORIES, goal_set="all",
+                     **SOAK_KWARGS.get(env_id, {}))
             for env_id, perception, obs_mode in configs]
     rng = np.random.default_rng(seed)
     counts = {"steps": 0, "episodes": 0, "exceptions": 0, "nan_obs": 0, "nan_reward": 0, "outside_space": 0,
@@ -98,6 +103,7 @@ def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progr
     return {
         **counts,
         "configs": [list(c) for c in configs],
+        "env_kwargs": SOAK_KWARGS,
         "wall_s": round(time.perf_counter() - t0, 1),
         "reset_ms": {"p50": round(float(q[0]), 1), "p90": round(float(q[1]), 1), "p99": round(float(q[2]), 1)},
         "warmup_steps": warmup,

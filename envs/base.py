@@ -12,7 +12,9 @@ period; the contacts are read and scored with the object library's labelling fun
 observation step (:class:`~openad_gym.envs.observations.EnvObserver`) builds the obs.
 Subclasses (the tasks) say what success and reward are.
 
-Keywords (all ``gymnasium.make`` keywords go to :class:`~openad_gym.envs.config.EnvConfig`): see its fields.
+Keywords (all ``gymnasium.make`` keywords go to :class:`~openad_gym.envs.config.EnvConfig`): see its fields;
+a task's own defaults (``envs/registration.py: ENV_DEFAULTS``, the Grasp primitive) come under the
+caller's, whether the env is made by ``gymnasium.make`` or by its class.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from openad_gym.envs.control import EndEffectorControl, FailureCheck
 from openad_gym.envs.goals import UNREACHABLE, Goal
 from openad_gym.envs.ground_truth import GroundTruthRegion
 from openad_gym.envs.observations import EnvObserver, ObservationConfig, RegionSummary
+from openad_gym.envs.registration import ENV_DEFAULTS
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
 from openad_gym.envs.scene import Scene, SceneConfig
@@ -94,11 +97,13 @@ class OpenADBaseEnv(gymnasium.Env):
     """Whether the task offers ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (Grasp does)."""
     config_class = EnvConfig
     """The dataclass of this env's ``gymnasium.make`` keywords (read by ``agents/envs.py``)."""
+    env_id: str | None = None
+    """The Gymnasium id of this task: its ``ENV_DEFAULTS`` apply when the class is made directly too."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.renderer = EnvRenderer(render_mode, (320, 240))  # validates render_mode first
         self.render_mode = render_mode
-        self.cfg = cfg = self.config_class.from_kwargs(kwargs)
+        self.cfg = cfg = self.config_class.from_kwargs({**ENV_DEFAULTS.get(self.env_id, {}), **kwargs})
         self.renderer.size, self.renderer.mask = cfg.render_size, cfg.render_mask
         self.scene_cfg = cfg.scene or SceneConfig()
         self.dt = self.scene_cfg.control_dt

@@ -14,7 +14,8 @@ Success: both pads touch the object with pad contacts in the goal region (ground
 least 0.5), the object is at least 5 cm above where it rested, and that has lasted 0.5 s.
 Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
 
-``control_mode="pd_ee_delta_pos_yaw_grasp"`` (the grasp primitive, docs/architecture.md): the policy
+``control_mode="pd_ee_delta_pos_yaw_grasp"`` (the grasp primitive, docs/architecture.md; the default
+here, ``envs/registration.py: ENV_DEFAULTS``, since the shipped policy was trained with it): the policy
 moves and turns the open gripper (``dx, dy, dz, dyaw``) and decides when to grasp (last entry
 > 0). The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
 control periods, lift ``PRIMITIVE_LIFT`` m, hold until success or ``PRIMITIVE_HOLD_STEPS`` more
@@ -31,6 +32,7 @@ import numpy as np
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
+from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
 from openad_gym.transforms import world_to_object
@@ -60,6 +62,7 @@ def grasp_affordances(grasp_approach: str = "top") -> tuple[str, ...]:
 class OpenADGraspEnv(OpenADBaseEnv):
     """Grasp and lift at the goal region (keywords: :class:`~openad_gym.envs.config.EnvConfig`)."""
 
+    env_id = GRASP_ID
     task_affordances = GRASP_AFFORDANCES
     unreachable = GRASP_UNREACHABLE
     has_grasp_primitive = True

@@ -2,9 +2,16 @@
 
 Entry points are strings, so registering costs nothing: MuJoCo, mink and torch load only when an
 env is made. ``register_all`` is idempotent (a second call, or a re-import, changes nothing).
+
+Each id's registered keywords (:data:`ENV_DEFAULTS`, Gymnasium's ``spec.kwargs``) make
+``gymnasium.make(id)`` with no keywords the configuration the shipped policy of that id was
+trained on (``assets/policies/<id>/policy.json``; ``tests/test_shipped_policies.py`` holds them
+to it); every other keyword takes :class:`~openad_gym.envs.config.EnvConfig`'s default.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import gymnasium
 
@@ -23,6 +30,15 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 }
 
 
+ENV_DEFAULTS: dict[str, dict[str, Any]] = {
+    TOUCH_ID: {},
+    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp"},  # the grasp primitive (envs/config.py: GRASP_PRIMITIVE)
+}
+"""Per-id defaults that differ from ``EnvConfig``'s: what ``gymnasium.make(id)`` adds under the
+caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos")`` still
+gives the 4-entry action)."""
+
+
 VECTOR_ENTRY_POINTS: dict[str, str] = {
     TOUCH_ID: "openad_gym.envs.vector:touch_vector_env",
     GRASP_ID: "openad_gym.envs.vector:grasp_vector_env",
@@ -37,4 +53,4 @@ def register_all() -> None:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps,
-                           vector_entry_point=VECTOR_ENTRY_POINTS[env_id])
+                           vector_entry_point=VECTOR_ENTRY_POINTS[env_id], kwargs=dict(ENV_DEFAULTS[env_id]))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from openad_gym.envs.base import OpenADBaseEnv
+from openad_gym.envs.registration import TOUCH_ID
 from openad_gym.envs.rewards import TouchTerms, touch_reward
 from openad_gym.envs.success import Contacts, touch_success
 from openad_gym.transforms import world_to_object
@@ -17,6 +18,8 @@ from openad_gym.transforms import world_to_object
 
 class OpenADTouchEnv(OpenADBaseEnv):
     """Touch the goal region (see the module doc; keywords: :class:`~openad_gym.envs.config.EnvConfig`)."""
+
+    env_id = TOUCH_ID
 
     def _reset_task(self) -> None:
         self._terms: TouchTerms | None = None

@@ -53,7 +53,8 @@ def neck_height(env) -> float:
 
 
 def test_grasping_the_neck_and_lifting_succeeds():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256)
+    # the gripper closed by the action (not the default grasp primitive): the success check itself
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos")
     env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
     infos = scripted_grasp(env, neck_height(env))
     last = infos[-1]
@@ -64,7 +65,8 @@ def test_grasping_the_neck_and_lifting_succeeds():
 
 
 def test_grasping_outside_the_goal_region_is_no_success():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, terminate_on_success=False)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, terminate_on_success=False,
+                   control_mode="pd_ee_delta_pos")
     # the goal is the body (wrap_grasp, not a Grasp goal: lifted here only to test the success
     # check), the fingers take the neck
     env.unwrapped.task_affordances = None

@@ -89,8 +89,10 @@ def test_checkpoint_is_refused_on_another_observation(run):
                               env_kwargs={"obs_mode": "pointcloud"}, progress_bar=False))
     env = make_env(ENV, {"obs_mode": "pointcloud", "perception": "oracle"})
     try:
+        with pytest.raises(ValueError, match="obs_mode='state' .* has obs_mode='pointcloud'"):
+            make_policy(str(run.final), env, ENV)  # policy.json's keywords first
         with pytest.raises(ValueError, match="observation space"):
-            make_policy(str(run.final), env, ENV)
+            make_policy(str(run.final), env, ENV, force=True)  # and the space check under --force too
     finally:
         env.close()
 

@@ -100,6 +100,8 @@ def test_ship_copies_the_policy_with_a_card(settings, toy_env_id, tmp_path):
     dest = ship_policy(out / "final", toy_env_id, out, rows, dest=tmp_path / "shipped" / toy_env_id)
     card = (dest / "card.md").read_text()
     assert "| seed | 3 |" in card and "| train | detector | 4 |" in card
+    # the card's one-liner: the env is made with the keywords that differ from the id's defaults
+    assert f'load_policy("{dest}", gymnasium.make("{toy_env_id}"))' in card, card
     assert read_meta(dest)["card"]["scores"][0]["n"] == 4
     assert (dest / "model.zip").is_file() and (dest / "vecnormalize.pkl").is_file()
 
