@@ -85,7 +85,8 @@ def add_commands(subparsers) -> None:
     e.add_argument("--data", required=True)
     e.add_argument("--split", default="test")
     e.add_argument("--task", choices=TASKS, default="full_shape")
-    e.add_argument("--labels", default="closed", help="closed | open | FILE (json or 'class: phrase' lines)")
+    e.add_argument("--labels", default="closed",
+                   help="closed | open (OpenAD synonyms) | dev (our paraphrases) | FILE (json or 'class: phrase' lines)")
     e.add_argument("--rotation", choices=ROTATIONS, default="none", help="random test-time rotation")
     e.add_argument("--categories", type=_csv, default=[], help="comma list: evaluate only these (held-out protocol)")
     e.add_argument("--seed", type=int, default=0)
