@@ -8,11 +8,12 @@ Measures, in one run on the same machine:
    similarity, softmax; label embeddings cached) with the shipped checkpoint, or the fast
    architecture with random weights when no checkpoint is shipped yet;
 2. the same forward pass with the release's PointNet++ MSG configuration (CLIP-sized head);
-3. one 16 x 2048 training step (forward, weighted NLL, backward, Adam) of the fast net;
+3. one 16 x 2048 training step (forward, weighted NLL, backward, Adam, float32) of the shipped
+   model's architecture (its backbone and text dimension; the fast net when none is shipped);
 4. with ``--release-step``, the same training step of the release's configuration (slow).
 
-Targets (issue 3): (1) <= 60 ms, (3) <= 4 s on 2 threads; measured before the code existed: release forward
-356 ms, release step 25-30 s.
+Targets (issue 11): (1) <= 30 ms, (3) <= 3 s on 2 threads (issue 3 had 60 ms / 4 s); measured
+before the code existed: release forward 356 ms, release step 25-30 s.
 """
 
 from __future__ import annotations
@@ -72,7 +73,8 @@ def main() -> None:
 
     if default_checkpoint_path().is_file():
         det = AffordanceDetector.load("default")
-        which = f"shipped checkpoint ({det.model.cfg.backbone})"
+        c = det.model.cfg
+        which = f"shipped checkpoint ({c.backbone}, {c.text_encoder} D={c.text_dim}, {len(c.prompts)} prompts)"
     else:
         torch.manual_seed(0)
         det = AffordanceDetector.from_model(OpenADModel(ModelConfig()).eval(), shared_text_encoder("minilm"))
@@ -86,11 +88,14 @@ def main() -> None:
     with torch.no_grad():
         rel = timed(lambda: release(xyz, text512), max(3, args.repeats // 4))
 
-    step_fast = train_step_time(ModelConfig(), repeats=3)
+    shipped = det.model.cfg
+    step_fast = train_step_time(ModelConfig(backbone=shipped.backbone, text_encoder=shipped.text_encoder,
+                                            text_dim=shipped.text_dim, npoints=2048), repeats=3)
     print(f"threads: {args.threads}")
-    print(f"detector predict, 1 x 2048 points, {which}: {1000 * ours:.1f} ms  (target <= 60 ms)")
+    print(f"detector predict, 1 x 2048 points, {which}: {1000 * ours:.1f} ms  (target <= 30 ms)")
     print(f"release PointNet++ MSG forward, 1 x 2048 points: {1000 * rel:.1f} ms  -> {rel / ours:.1f}x slower")
-    print(f"fast net training step, 16 x 2048 (fwd + bwd + Adam): {step_fast:.2f} s  (target <= 4 s)")
+    print(f"{shipped.backbone} net training step, 16 x 2048, D={shipped.text_dim} (fwd + bwd + Adam): "
+          f"{step_fast:.2f} s  (target <= 3 s)")
     if args.release_step:
         step_rel = train_step_time(ModelConfig(backbone="pointnet2", text_encoder="clip", text_dim=512), repeats=1)
         print(f"release PointNet++ MSG training step, 16 x 2048: {step_rel:.2f} s  -> {step_rel / step_fast:.1f}x slower")
