@@ -185,3 +185,23 @@ def test_linear_model_is_closed_set(tmp_path):
 def test_check_points_accepts_float64_lists():
     arr = check_points(np.random.default_rng(0).random((20, 3)))
     assert arr.dtype == np.float32
+
+
+def test_checkpoint_prompts_shape_the_label_embeddings(model, encoder, det, tmp_path):
+    """A model's prompt templates travel in its checkpoint, and the detector reads labels through
+    them: the embeddings are the normalised mean of the unit template embeddings."""
+    from openad_gym.affordance.text import embed_labels
+
+    prompts = ["{}", "the part of an object to {}"]
+    loaded = AffordanceDetector.load(_save(model, tmp_path / "p.pt", prompts=prompts), text_encoder=encoder)
+    assert loaded.model.cfg.prompts == tuple(prompts)
+    emb = loaded.label_embeddings(["grasp", "pour"])
+    a = torch.nn.functional.normalize(encoder.encode(["grasp", "pour"]), dim=-1)
+    b = torch.nn.functional.normalize(encoder.encode(["the part of an object to grasp",
+                                                      "the part of an object to pour"]), dim=-1)
+    torch.testing.assert_close(emb, torch.nn.functional.normalize(a + b, dim=-1))
+    pts = _mug(2048)
+    assert not np.allclose(loaded.predict(pts, LABELS), det.predict(pts, LABELS))
+    bad = _save(model, tmp_path / "bad.pt", prompts=["the part"])
+    with pytest.raises(ValueError, match="'the part' must hold exactly one"):
+        AffordanceDetector.load(bad, text_encoder=encoder)
