@@ -26,7 +26,8 @@ def _checkpoint(path, data, head="openad", temperature="raw", meta=None, train=N
             model.logit_scale.fill_(3.304)
     train_config = {"data": str(data), "task": "full_shape", "batch_size": 4, "lr": 0.001, "weight_decay": 0.0001,
                     "seed": 0, "bf16": False, "exclude_categories": [], "max_minutes": None,
-                    "max_steps_per_epoch": None, **(train or {})}
+                    "max_steps_per_epoch": None, "epochs": 3, "lr_gamma": 0.5, "lr_step_epochs": 2,
+                    "lr_min": 1e-05, **(train or {})}
     m = {"train_config": train_config, "data": str(data), "world_size": 1, "text_encoder_path": None,
          "epoch": 1, "val": {"closed_mIoU": 0.5, "closed_Acc": 0.75, "closed_mAcc": 0.6125, "open_mIoU": 0.25},
          "elapsed_s": 125.4, **(meta or {})}
@@ -53,7 +54,8 @@ def test_facts_from_a_checkpoint(tmp_path, toy_detector_data):
     assert f["temperature"] == "`raw`: logits = s x cos, learned s = 3.30"
     assert f["task"] == "`full_shape`" and f["training data"] == f"`{data}`"
     assert f["optimiser"] == "Adam, lr 0.001, weight decay 0.0001, batch 4"
-    assert f["epochs run"] == "2 (best.pt written after epoch index 1)"
+    assert f["lr schedule"] == "x 0.5 every 2 epochs, floor 1e-05"
+    assert f["epochs run"] == "2 (best.pt written after epoch index 1; budget --epochs 3)"
     # 6 training clouds in the toy data, batch 4: 2 steps an epoch
     assert f["steps"] == "4 (computed: 2 epochs x 2 steps, ceil(6 train clouds / 4))"
     assert f["validation, closed set"] == "mIoU 50.00, Acc 75.00, mAcc 61.25"

@@ -123,9 +123,12 @@ def checkpoint_facts(checkpoint: str | os.PathLike, data: str | os.PathLike | No
         Fact("task", f"`{tc.get('task', 'unknown')}`"),
         Fact("optimiser", f"Adam, lr {tc.get('lr', 'unknown')}, weight decay {tc.get('weight_decay', 'unknown')}, "
                           f"batch {tc.get('batch_size', 'unknown')}" + (", bf16 autocast" if tc.get("bf16") else "")),
+        Fact("lr schedule", f"x {tc['lr_gamma']} every {tc['lr_step_epochs']} epochs, floor {tc['lr_min']}"
+             if all(k in tc for k in ("lr_gamma", "lr_step_epochs", "lr_min")) else "unknown"),
         Fact("seed", str(tc.get("seed", "unknown"))),
-        Fact("epochs run", f"{epochs} (best.pt written after epoch index {epochs - 1})" if epochs is not None
-             else "unknown"),
+        Fact("epochs run", (f"{epochs} (best.pt written after epoch index {epochs - 1}"
+                            + (f"; budget --epochs {tc['epochs']})" if "epochs" in tc else ")"))
+             if epochs is not None else "unknown"),
         Fact("steps", _steps(meta, tc, epochs, data)),
     ]
     val = meta.get("val") or {}
