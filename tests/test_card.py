@@ -143,3 +143,12 @@ def test_card_command(tmp_path, toy_detector_data, capsys):
     assert f"{md} matches {path}" in capsys.readouterr().out
     assert main(["detector", "card", str(tmp_path / "missing.pt"), "--card", str(md)]) == 2
     assert "no detector checkpoint" in capsys.readouterr().err
+
+
+def test_shipped_card_matches_the_shipped_checkpoint():
+    """The model card's facts block says what assets/detector/detector.pt holds (temperature,
+    steps, prompts...): regenerate it with `openad-gym detector card default --card ...`."""
+    from openad_gym.affordance.detector import default_checkpoint_path
+
+    ckpt = default_checkpoint_path()
+    assert card.check_card(ckpt.parent / "model_card.md", ckpt) == []
