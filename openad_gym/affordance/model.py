@@ -51,7 +51,7 @@ class ModelConfig:
     """Label templates: every label is read through each and the unit embeddings averaged."""
 
     def __post_init__(self) -> None:
-        self.prompts = check_prompts(tuple(self.prompts) if not isinstance(self.prompts, str) else self.prompts)
+        self.prompts = check_prompts(self.prompts)
         if self.backbone not in BACKBONES:
             raise ValueError(f"unknown backbone {self.backbone!r}; choose one of {', '.join(BACKBONES)}")
         if self.text_encoder not in TEXT_ENCODERS:

@@ -366,7 +366,7 @@ def embed_labels(encoder: TextEncoder, phrases: str | Iterable[str], prompts: It
     spaces), the unit embeddings averaged and normalised again. One template ``"{}"`` is the
     phrase's own (normalised) embedding."""
     phrases = check_phrases(phrases)
-    prompts = check_prompts(prompts if isinstance(prompts, str) else tuple(prompts))
+    prompts = check_prompts(prompts)
     total = None
     for t in prompts:
         e = torch.nn.functional.normalize(encoder.encode([t.format(natural_text(p)) for p in phrases]), dim=-1)

@@ -86,7 +86,7 @@ class TrainConfig:
         if isinstance(self.augment, dict):
             self.augment = AugmentConfig(**self.augment)
         self.exclude_categories = tuple(self.exclude_categories)
-        self.prompts = check_prompts(self.prompts if isinstance(self.prompts, str) else tuple(self.prompts))
+        self.prompts = check_prompts(self.prompts)
         for name in ("epochs", "batch_size", "lr_step_epochs", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
