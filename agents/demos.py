@@ -160,8 +160,8 @@ class CollectSettings:
 
     @property
     def resolved_root(self) -> Path:
-        """The folder of datasets."""
-        return Path(self.root) if self.root is not None else default_root()
+        """The folder of datasets, absolute (Minari's storage joins a relative one onto itself)."""
+        return (Path(self.root) if self.root is not None else default_root()).absolute()
 
 
 @dataclass

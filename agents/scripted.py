@@ -38,7 +38,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from openad_gym.agents.grasp_planner import (GraspPlan, complete_by_symmetry, fit_circle, plan_grasp, plan_side_grasp,
+from openad_gym.control.grasp_planner import (GraspPlan, complete_by_symmetry, fit_circle, plan_grasp, plan_side_grasp,
                                             plan_touch)
 from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
 

@@ -124,6 +124,8 @@ class OpenADBaseEnv(gymnasium.Env):
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
+        if cfg.grasp_proposal and not self.has_grasp_primitive:
+            raise ValueError("grasp_proposal=True is for OpenADGrasp-v0 only (a planned grasp in the observation)")
         self.scene = Scene(self.scene_cfg)
         self.control = EndEffectorControl(cfg, self.scene_cfg)
         self.controller = self.control.controller

@@ -28,10 +28,13 @@ the tool-centre distance to the region each step, +10 on success.
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 
 from openad_gym.control.robot import MAX_OPENING
+from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
+from openad_gym.envs.grasp_proposal import GraspProposal, proposal_space, propose_grasp
 from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
@@ -72,11 +75,36 @@ class OpenADGraspEnv(OpenADBaseEnv):
         if isinstance(approach, str) and approach != "top":  # EnvConfig validates the value itself
             self.task_affordances = grasp_affordances(approach)
         super().__init__(render_mode=render_mode, **kwargs)
+        self.proposal: GraspProposal | None = None  # planned on the current view when first observed
+        self._tried: list[np.ndarray] = []  # world tool-centre positions of this episode's failed grasps
+        if self.cfg.grasp_proposal:
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space()})
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)
         self._terms: GraspTerms | None = None
         self._attempts = 0
+        self._tried = []
+        self.proposal = None
+
+    def _set_view(self, view: AffordanceView) -> None:
+        super()._set_view(view)
+        self.proposal = None  # plan again on the new view
+
+    def _observation(self, contacts: Contacts, obj_pos: np.ndarray | None = None,
+                     obj_mat: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        obs = super()._observation(contacts, obj_pos, obj_mat)
+        if self.cfg.grasp_proposal:
+            if obj_pos is None:
+                obj_pos, obj_mat = self.scene.object_frame()
+            scene = self.scene
+            if self.proposal is None:
+                cfg = self.scene_cfg
+                self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
+                                              self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
+                                              cfg.table_top_z, scene.tcp_yaw(), self._tried)
+            obs.update(self.proposal.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat))
+        return obs
 
     def _step_checked(self, a: np.ndarray):
         if self.cfg.control_mode != GRASP_PRIMITIVE or a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
@@ -113,6 +141,8 @@ class OpenADGraspEnv(OpenADBaseEnv):
                 evaluated = (contacts, success, reward)
                 break
         if evaluated is None and failure is None:
+            self._tried.append(np.asarray(start, dtype=float).copy())
+            self.proposal = None  # the next proposal keeps away from the grasps already tried
             for _ in range(PRIMITIVE_RELEASE_STEPS):
                 control.drive(scene, start + up, None, MAX_OPENING)
             failure = self.failures.check(scene)

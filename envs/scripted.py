@@ -154,7 +154,7 @@ def plan_ground_truth_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPl
 
     The ground-truth solvability check's planner (it reads ``env.ground_truth`` and the gripper's
     geoms). A policy that plans on what it perceives uses
-    :func:`openad_gym.agents.grasp_planner.plan_touch` instead.
+    :func:`openad_gym.control.grasp_planner.plan_touch` instead.
 
     Candidates are ranked by depth inside the region (capped at 3 cm), facing up, and score;
     points facing down are last. An up-facing point is approached straight down. Any other is

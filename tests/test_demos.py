@@ -87,6 +87,13 @@ def test_without_all_only_successes_are_kept_and_the_env_is_recorded(tmp_path):
     assert ds.storage.metadata["openad_gym"]["success_rate"] == pytest.approx(2 / 3)
 
 
+def test_a_relative_root_is_the_folder_it_names(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = collect(_settings(Path("rel/minari"), episodes=1))
+    assert result.kept == 1 and load_demos(ID, Path("rel/minari")).total_episodes == 1
+    assert (tmp_path / "rel/minari" / ID / "data" / "0").is_dir()
+
+
 def test_an_existing_dataset_is_refused_without_overwrite_and_kept_when_interrupted(collected, tmp_path):
     root, _ = collected
     with pytest.raises(FileExistsError, match="already exists.*--overwrite"):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from openad_gym.agents.grasp_planner import evaluate_grasp, plan_grasp, plan_touch
+from openad_gym.control.grasp_planner import evaluate_grasp, plan_grasp, plan_touch
 from openad_gym.transforms import closing_axis
 
 
@@ -76,7 +76,7 @@ def cylinder_cloud(radius=0.03, height=0.15, centre=(0.6, 0.05), n=4000, seed=0,
 
 
 def test_fit_circle_finds_a_bodys_axis_from_the_seen_half():
-    from openad_gym.agents.grasp_planner import fit_circle
+    from openad_gym.control.grasp_planner import fit_circle
 
     pts = cylinder_cloud(radius=0.035, centre=(0.62, -0.04))
     centre, r = fit_circle(pts[:, :2])
@@ -86,7 +86,7 @@ def test_fit_circle_finds_a_bodys_axis_from_the_seen_half():
 
 
 def test_side_grasp_straddles_a_body_at_its_axis_from_an_angle():
-    from openad_gym.agents.grasp_planner import SIDE_MIN_HEIGHT, plan_side_grasp
+    from openad_gym.control.grasp_planner import SIDE_MIN_HEIGHT, plan_side_grasp
 
     pts = cylinder_cloud(radius=0.03, height=0.15, centre=(0.6, 0.05))
     scores = np.where(pts[:, 2] < 0.12, 1.0, 0.0)  # the body, not the shoulder
@@ -100,7 +100,7 @@ def test_side_grasp_straddles_a_body_at_its_axis_from_an_angle():
 
 
 def test_side_grasp_of_a_body_wider_than_the_stroke_is_infeasible():
-    from openad_gym.agents.grasp_planner import evaluate_side_grasp, plan_side_grasp
+    from openad_gym.control.grasp_planner import evaluate_side_grasp, plan_side_grasp
 
     wide = cylinder_cloud(radius=0.06, height=0.08)
     assert not plan_side_grasp(wide, np.ones(len(wide)), 0.0, np.zeros(2)).feasible  # a bowl's 12 cm body

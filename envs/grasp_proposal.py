@@ -1,0 +1,94 @@
+"""The grasp proposal: a top-down grasp planned on the perceived, scored cloud, for the observation.
+
+With ``grasp_proposal=True`` (OpenADGrasp-v0's default, ``envs/registration.py: ENV_DEFAULTS``)
+the Grasp observation carries the grasp :func:`~openad_gym.control.grasp_planner.plan_grasp`
+finds on what the env perceived: the detector's scores (or the ground truth under
+``perception="oracle"``) on the camera's cloud, its unseen back filled in by mirroring
+(:func:`~openad_gym.control.grasp_planner.complete_by_symmetry`). It reads nothing the policy
+could not see: the same cloud the region summary comes from. Two entries:
+
+- ``grasp_offset`` (3,): the proposed tool-centre position minus the tool centre, gripper frame (m);
+- ``grasp_plan`` (4,): the yaw still to turn (rad / (pi/2), in [-1, 1]; the gripper is symmetric
+  under half a turn), the width of the part between the pads (/ the stroke), the mean goal
+  score of what the pads will meet, and 1 if the plan is feasible (0: the best region point).
+
+The plan is made in the object frame whenever the view changes (reset, re-perception) and again
+after a failed grasp, away from the grasp centres already tried (``exclude``), so the policy is
+offered another grasp, as the scripted baseline's retry is. A policy may follow it, correct it or
+ignore it: the action is the same ``pd_ee_delta_pos_yaw_grasp`` move-turn-trigger.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from openad_gym.control.grasp_planner import complete_by_symmetry, plan_grasp
+from openad_gym.control.robot import MAX_OPENING
+from openad_gym.transforms import object_to_world
+
+PROPOSAL_YAWS = 8
+"""Yaws the planner tries, evenly over half a turn about the tool's yaw at planning time."""
+RETRY_EXCLUSION = 0.02
+"""m (horizontally) a new proposal keeps from the grasp centres already tried this episode."""
+
+
+def proposal_space() -> dict[str, spaces.Box]:
+    """The observation entries of the grasp proposal."""
+    return {
+        "grasp_offset": spaces.Box(np.float32(-10.0), np.float32(10.0), (3,), dtype=np.float32),
+        "grasp_plan": spaces.Box(np.array([-1.0, 0.0, 0.0, 0.0], np.float32), np.ones(4, np.float32), dtype=np.float32),
+    }
+
+
+def half_turn(angle: float) -> float:
+    """``angle`` wrapped to [-pi/2, pi/2) (a two-finger gripper's yaw is the same half a turn on)."""
+    return float((angle + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def yaw_of(mat: np.ndarray) -> float:
+    """Yaw (rad) of a rotation matrix's x axis about the vertical."""
+    return float(np.arctan2(mat[1, 0], mat[0, 0]))
+
+
+@dataclass(frozen=True)
+class GraspProposal:
+    """A planned top-down grasp in the object frame (it moves with the object)."""
+
+    centre: np.ndarray  # (3,) tool-centre position, object frame
+    yaw: float          # rad, relative to the object's yaw
+    width: float        # m between the pads' contacts
+    score: float        # mean goal score of what the pads meet
+    feasible: bool
+
+    def entries(self, tcp_pos: np.ndarray, tcp_mat: np.ndarray, tcp_yaw: float, obj_pos: np.ndarray,
+                obj_mat: np.ndarray) -> dict[str, np.ndarray]:
+        """The observation entries for the tool at ``tcp_pos``/``tcp_mat`` and the object's pose."""
+        centre = obj_pos + obj_mat @ self.centre
+        offset = np.clip(tcp_mat.T @ (centre - tcp_pos), -10.0, 10.0).astype(np.float32)
+        turn = half_turn(yaw_of(obj_mat) + self.yaw - tcp_yaw) / (np.pi / 2)
+        plan = np.array([turn, min(self.width / MAX_OPENING, 1.0), min(max(self.score, 0.0), 1.0),
+                         float(self.feasible)], dtype=np.float32)
+        return {"grasp_offset": offset, "grasp_plan": plan}
+
+
+def propose_grasp(points: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
+                  centre_local: np.ndarray, camera_pos: np.ndarray, table_z: float, tcp_yaw: float,
+                  tried: list[np.ndarray] | None = None, seed: int = 0) -> GraspProposal:
+    """Plan a top-down grasp on a scored cloud (object frame ``points``, their goal ``scores``).
+
+    ``centre_local``: the object's bounding-box centre (object frame), the mirror plane's anchor;
+    ``tried``: world positions of the grasps already tried (kept ``RETRY_EXCLUSION`` away from).
+    """
+    world = object_to_world(np.asarray(points, dtype=float), obj_pos, obj_mat)
+    scores = np.asarray(scores, dtype=float)
+    centre = obj_pos + obj_mat @ np.asarray(centre_local, dtype=float)
+    full, full_scores = complete_by_symmetry(world, scores, centre, centre - np.asarray(camera_pos, dtype=float))
+    yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PROPOSAL_YAWS, endpoint=False)
+    plan = plan_grasp(full, full_scores, table_z, yaws, n_seen=len(world), seed=seed,
+                      exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION)
+    local = obj_mat.T @ (np.asarray(plan.centre, dtype=float) - obj_pos)
+    return GraspProposal(local, half_turn(plan.yaw - yaw_of(obj_mat)), float(plan.width), float(plan.region_score),
+                         bool(plan.feasible))

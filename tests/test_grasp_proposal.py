@@ -1,0 +1,112 @@
+"""The grasp proposal in the Grasp observation: frames, a plan on a synthetic cloud, and the env:
+following the proposal grasps and lifts; a failed grasp moves the next proposal away."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import openad_gym  # noqa: F401
+from openad_gym.envs.grasp_proposal import GraspProposal, half_turn, propose_grasp, yaw_of
+from openad_gym.transforms import closing_axis
+
+torch.set_num_threads(1)
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_half_turn_wraps_to_a_half_open_half_turn():
+    assert half_turn(0.3) == pytest.approx(0.3)
+    assert half_turn(np.pi / 2 + 0.1) == pytest.approx(-np.pi / 2 + 0.1)
+    assert half_turn(-np.pi / 2) == pytest.approx(-np.pi / 2)
+    assert half_turn(np.pi) == pytest.approx(0.0, abs=1e-12)
+    assert yaw_of(rot_z(0.7)) == pytest.approx(0.7)
+
+
+def test_entries_are_in_the_gripper_frame_and_follow_the_object():
+    p = GraspProposal(centre=np.array([0.1, 0.0, 0.05]), yaw=0.2, width=0.0425, score=0.8, feasible=True)
+    obj_pos, obj_mat = np.array([0.6, 0.0, 0.0]), rot_z(np.pi / 2)  # the object turned a quarter turn
+    tcp_pos = np.array([0.5, 0.0, 0.3])
+    tcp_mat = rot_z(0.4) @ np.diag([1.0, -1.0, -1.0])  # a top-down tool (z down) at yaw 0.4
+    e = p.entries(tcp_pos, tcp_mat, 0.4, obj_pos, obj_mat)
+    world = obj_pos + obj_mat @ p.centre  # (0.6, 0.1, 0.05)
+    np.testing.assert_allclose(tcp_mat @ e["grasp_offset"], world - tcp_pos, atol=1e-6)
+    # grasp yaw in the world: pi/2 + 0.2; still to turn from 0.4: pi/2 - 0.2 -> wrapped to -0.2 + ... in half turns
+    assert e["grasp_plan"][0] == pytest.approx(half_turn(np.pi / 2 + 0.2 - 0.4) / (np.pi / 2), abs=1e-6)
+    np.testing.assert_allclose(e["grasp_plan"][1:], [0.5, 0.8, 1.0], atol=1e-6)
+    assert all(v.dtype == np.float32 for v in e.values())
+
+
+def bar_cloud(n: int = 3000, seed: int = 0) -> np.ndarray:
+    """A 3 cm x 12 cm x 4 cm bar standing on z = 0 (long along x), surface points."""
+    rng = np.random.default_rng(seed)
+    half, centre = np.array([0.06, 0.015, 0.02]), np.array([0.0, 0.0, 0.02])
+    pts = rng.uniform(-half, half, (n, 3))
+    axis = rng.integers(3, size=n)
+    pts[np.arange(n), axis] = np.where(rng.random(n) < 0.5, -1.0, 1.0) * half[axis]
+    return pts + centre
+
+
+def test_proposal_closes_across_the_bar_and_moves_with_its_pose():
+    pts = bar_cloud()
+    scores = (pts[:, 2] > 0.025).astype(float)  # the top 1.5 cm are the region
+    for yaw in (0.0, 0.6):
+        obj_pos, obj_mat = np.array([0.6, 0.05, 0.0]), rot_z(yaw)
+        p = propose_grasp(pts, scores, obj_pos, obj_mat, np.array([0.0, 0.0, 0.02]),
+                          camera_pos=np.array([1.15, 0.0, 0.5]), table_z=0.0, tcp_yaw=0.0)
+        assert p.feasible and p.score > 0.5 and 0.028 < p.width < 0.04
+        assert abs(p.centre[1]) < 0.005 and 0.02 < p.centre[2] < 0.05  # over the bar, in its frame
+        across = closing_axis(p.yaw)  # object frame: the fingers close across the 3 cm side (y)
+        assert abs(across[1]) >= np.cos(np.pi / 16) - 1e-9, (yaw, p.yaw)  # within half a yaw step (8 over pi)
+
+
+def follow(env, steps: int = 120, hover: float | None = None):
+    """Go where the proposal says (8 cm above it until over it), turn to its yaw, then trigger."""
+    base = env.unwrapped
+    obs, info = env.reset(seed=1004)
+    for _ in range(steps):
+        off = base.scene.tcp_mat @ obs["grasp_offset"]
+        turn = float(obs["grasp_plan"][0]) * np.pi / 2
+        over = np.linalg.norm(off[:2]) < 0.008 and abs(turn) < 0.05
+        d = off.copy() if over else np.array([off[0], off[1], max(off[2] + 0.08, 0.0)])
+        if hover is not None:
+            d[2] = off[2] + hover
+        a = np.zeros(5)
+        a[:3] = np.clip(d / 0.02, -1, 1)
+        a[3] = np.clip(turn / 0.15, -1, 1)
+        a[4] = 1.0 if over and abs(d[2]) < 0.005 else -1.0
+        obs, r, term, trunc, info = env.step(a.astype(np.float32))
+        if term or trunc or info["grasp_attempts"]:
+            break
+    return obs, info
+
+
+def test_following_the_proposal_grasps_and_lifts():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
+    assert {"grasp_offset", "grasp_plan"} <= set(env.observation_space.spaces)
+    obs, info = follow(env)
+    assert obs in env.observation_space
+    assert info["is_success"] and info["grasp_attempts"] == 1 and info["height_gain"] >= 0.05
+    env.close()
+
+
+def test_a_failed_grasp_moves_the_next_proposal_away():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
+    base = env.unwrapped
+    obs, info = follow(env, hover=0.06)  # over the proposal, but 6 cm too high: the pads close on air
+    assert not info["is_success"] and info["grasp_attempts"] == 1
+    tried = base._tried[0]
+    pos, mat = base.object_pose()
+    after = pos + mat @ base.proposal.centre
+    assert np.linalg.norm(after[:2] - tried[:2]) >= 0.02
+    env.close()
+
+
+def test_grasp_proposal_is_for_grasp_only():
+    with pytest.raises(ValueError, match="grasp_proposal=True is for OpenADGrasp-v0 only"):
+        gym.make("OpenADTouch-v0", perception="oracle", grasp_proposal=True)
