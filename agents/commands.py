@@ -38,6 +38,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hyperparams", type=Path, default=None,
                    help="RL Zoo hyperparameter file, or a folder of <algo>.yaml ones (default: the shipped ones)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--pregrasp-starts", type=float, default=0.0, metavar="SHARE",
+                   help="Grasp curriculum: share of training episodes that start over the proposed grasp "
+                        "(agents/curriculum.py; default 0)")
+    p.add_argument("--pregrasp-until", type=int, default=0, metavar="STEPS",
+                   help="env step at which that share has fallen linearly to 0")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
                    help="sb3 (default) or rllib: PPO with rollouts on Ray env runners (agents/rllib_train.py)")
@@ -81,6 +86,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     if args.backend == "rllib":
+        if args.pregrasp_starts:
+            raise ValueError("--pregrasp-starts is run by the sb3 backend only (an SB3 callback and env wrapper)")
         from openad_gym.agents.rllib_train import train_from_args
 
         return train_from_args(args)
@@ -92,7 +99,7 @@ def _train(args: argparse.Namespace) -> int:
         out=args.out, resume=args.resume, env_kwargs=args.env_kwargs, vec_env=args.vec_env,
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
-        progress_bar=not args.no_progress,
+        progress_bar=not args.no_progress, pregrasp_starts=args.pregrasp_starts, pregrasp_until=args.pregrasp_until,
     ))
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.num_timesteps} steps in {result.wall_s:.0f} s; run folder {result.out}"

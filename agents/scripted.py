@@ -40,6 +40,7 @@ import numpy as np
 
 from openad_gym.control.grasp_planner import (GraspPlan, complete_by_symmetry, fit_circle, plan_grasp, plan_side_grasp,
                                             plan_touch)
+from openad_gym.envs.config import GRASP_PRIMITIVE
 from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
 
 
@@ -161,6 +162,7 @@ class ScriptedPolicy:
         self.side = False            # the current grasp plan is horizontal
         self._side_dir = np.array([1.0, 0.0, 0.0])
         self._cloud_top: float | None = None
+        self.primitive = False       # the env's grasp primitive closes, lifts and holds in one step
 
     # Policy protocol ----------------------------------------------------------------------------
     def reset(self, env: gym.Env, obs: Any, info: dict[str, Any]) -> None:
@@ -178,6 +180,7 @@ class ScriptedPolicy:
         self._command = np.asarray(obs["tcp_pos"], dtype=float).copy()
         self._env, self._tried, self._attempts = env, [], 1
         self.approach_mode = str(getattr(env_cfg, "grasp_approach", "top"))
+        self.primitive = getattr(env_cfg, "control_mode", "") == GRASP_PRIMITIVE
         if self.approach_mode == "auto":
             self.yaw_dims = 1  # the entry after the yaw rate is the orientation (> 0 horizontal)
         self.side, self._cloud_top = False, None
@@ -304,6 +307,17 @@ class ScriptedPolicy:
                 self._lift_z = float(tcp[2])
                 self._advance("close")
             return target, c.gripper_open
+        if self.phase == "close" and self.primitive:
+            if self.steps_in_phase == 1:  # one trigger: the env closes, lifts and holds in that step
+                return np.array([target[0], target[1], self._lift_z]), c.gripper_close
+            # still running, so that grasp failed (the env opened, rose and holds the tool there):
+            # plan away from it, steering from where the tool now is
+            self._command = np.asarray(obs["tcp_pos"], dtype=float).copy()
+            self._tried.append(np.asarray(target, dtype=float).copy())
+            self._attempts += 1
+            self._plan_grasp(obs)
+            self._advance("approach")
+            return np.asarray(obs["tcp_pos"], dtype=float), c.gripper_open
         if self.phase == "close":
             pads = np.asarray(obs.get("gripper", np.zeros(3)))
             if self.steps_in_phase >= c.close_steps or (pads.size >= 3 and pads[1] > 0 and pads[2] > 0

@@ -34,7 +34,7 @@ from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
-from openad_gym.envs.grasp_proposal import GraspProposal, proposal_space, propose_grasp
+from openad_gym.envs.grasp_proposal import GraspProposal, proposal_space, propose_grasp, yaw_of
 from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
@@ -49,6 +49,11 @@ MAX_GRASP_ATTEMPTS = 3
 FAILED_GRASP_PENALTY = 0.5
 PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width the pads closed to
 
+
+START_MODES = ("home", "pregrasp")
+"""Reset option ``start``: the tool at its home pose (default) or ``PREGRASP_HEIGHT`` over the
+proposed grasp, turned to its yaw, gripper open (a training curriculum, agents/curriculum.py)."""
+PREGRASP_HEIGHT = 0.05  # m the tool centre starts above the proposed grasp with start="pregrasp"
 
 GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "lift", "openable", "pourable")
 """What a Grasp goal may name: the regions a top-down two-pad pinch can close on and lift by."""
@@ -76,6 +81,7 @@ class OpenADGraspEnv(OpenADBaseEnv):
             self.task_affordances = grasp_affordances(approach)
         super().__init__(render_mode=render_mode, **kwargs)
         self.proposal: GraspProposal | None = None  # planned on the current view when first observed
+        self._start = "home"  # the reset option of the episode being reset
         self._tried: list[np.ndarray] = []  # world tool-centre positions of this episode's failed grasps
         if self.cfg.grasp_proposal:
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space()})
@@ -87,6 +93,51 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self._tried = []
         self.proposal = None
 
+    def begin_reset(self, *, seed: int | None = None, options: dict | None = None):
+        start = "home"
+        if isinstance(options, dict) and "start" in options:
+            options = dict(options)
+            start = options.pop("start")
+            if start not in START_MODES:
+                raise ValueError(f"reset option start must be one of {START_MODES}, got {start!r}")
+        pending = super().begin_reset(seed=seed, options=options)
+        self._start = start
+        return pending
+
+    def finish_reset(self, pending, probs: np.ndarray | None = None):
+        obs, info = super().finish_reset(pending, probs)
+        if self._start != "home":
+            obs, info = self._start_over_proposal(obs, info)
+        return obs, info
+
+    def _start_over_proposal(self, obs: dict, info: dict) -> tuple[dict, dict]:
+        """Put the open tool ``PREGRASP_HEIGHT`` over the proposed grasp at its yaw (static IK);
+        where IK finds no such pose the episode starts at home (``info["start"]`` says which)."""
+        scene = self.scene
+        obj_pos, obj_mat = scene.object_frame()
+        p = self._current_proposal(obj_pos, obj_mat)
+        above = obj_pos + obj_mat @ p.centre + np.array([0.0, 0.0, PREGRASP_HEIGHT])
+        result = self.controller.solve(above, yaw=yaw_of(obj_mat) + p.yaw, q0=scene.arm_q, max_iterations=200)
+        if not result.converged:
+            return obs, {**info, "start": "home"}
+        scene.reset_robot(result.q, opening=MAX_OPENING)
+        self.control.reset(scene)
+        scene.step()  # let contacts settle one control period with the arm holding
+        self.failures.reset(scene)
+        contacts = self._read_contacts()
+        obs = self._observation(contacts)
+        self._last_obs = obs
+        return obs, {**self._info(contacts, success=False, failure=None), "start": "pregrasp"}
+
+    def _current_proposal(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> GraspProposal:
+        """The proposal on the current view (planned now if the view or the tried grasps changed)."""
+        if self.proposal is None:
+            cfg, scene = self.scene_cfg, self.scene
+            self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
+                                          self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
+                                          cfg.table_top_z, scene.tcp_yaw(), self._tried)
+        return self.proposal
+
     def _set_view(self, view: AffordanceView) -> None:
         super()._set_view(view)
         self.proposal = None  # plan again on the new view
@@ -97,13 +148,8 @@ class OpenADGraspEnv(OpenADBaseEnv):
         if self.cfg.grasp_proposal:
             if obj_pos is None:
                 obj_pos, obj_mat = self.scene.object_frame()
-            scene = self.scene
-            if self.proposal is None:
-                cfg = self.scene_cfg
-                self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
-                                              self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
-                                              cfg.table_top_z, scene.tcp_yaw(), self._tried)
-            obs.update(self.proposal.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat))
+            scene, p = self.scene, self._current_proposal(obj_pos, obj_mat)
+            obs.update(p.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat))
         return obs
 
     def _step_checked(self, a: np.ndarray):
