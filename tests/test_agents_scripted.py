@@ -54,3 +54,30 @@ def test_auto_approach_grasps_a_body_from_the_side_and_a_cap_from_above():
         assert action.shape == (6,) and action[4] in (-1.0, 1.0)
         chosen[goal] = pol.side
     assert chosen == {"wrap_grasp": True, "openable": False}
+
+
+def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_retried_elsewhere():
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+    from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes
+    from openad_gym.envs.sampler import plan_options
+
+    env = gym.make("OpenADGrasp-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp")
+    plan = plan_episodes(load_goals("train"), env_categories(env), 3, 1000, env_task_affordances(env))[2]
+    obs, info = env.reset(seed=plan.seed, options=plan_options(plan))  # a bag's handles: the first grasp slips
+    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol.reset(env, obs, info)
+    triggers, centres = 0, []
+    for _ in range(200):
+        action = pol.act(obs)
+        if action[-1] > 0:
+            triggers += 1
+            centres.append(pol.target.copy())
+        obs, r, term, trunc, info = env.step(action)
+        assert triggers == info["grasp_attempts"]  # no trigger is spent on the air after a failure
+        if term or trunc:
+            break
+    assert info["is_success"] and triggers >= 2
+    assert np.linalg.norm(centres[-1][:2] - centres[0][:2]) >= 0.02  # the retry went elsewhere
+    env.close()
