@@ -43,6 +43,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "(agents/curriculum.py; default 0)")
     p.add_argument("--pregrasp-until", type=int, default=0, metavar="STEPS",
                    help="env step at which that share has fallen linearly to 0")
+    p.add_argument("--freeze-normalization", action="store_true",
+                   help="with --resume: keep the checkpoint's observation and reward normalisation statistics "
+                        "fixed (fine-tuning a behaviour-cloned policy)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
                    help="sb3 (default) or rllib: PPO with rollouts on Ray env runners (agents/rllib_train.py)")
@@ -100,6 +103,7 @@ def _train(args: argparse.Namespace) -> int:
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
         progress_bar=not args.no_progress, pregrasp_starts=args.pregrasp_starts, pregrasp_until=args.pregrasp_until,
+        freeze_normalization=args.freeze_normalization,
     ))
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.num_timesteps} steps in {result.wall_s:.0f} s; run folder {result.out}"

@@ -71,10 +71,14 @@ class TrainSettings:
     verbose: int = 0
     pregrasp_starts: float = 0.0  # Grasp curriculum: share of episodes starting over the proposal (agents/curriculum.py)
     pregrasp_until: int = 0       # ... falling linearly to 0 at this env step
+    freeze_normalization: bool = False  # keep a resumed checkpoint's VecNormalize statistics fixed (fine-tuning)
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
         check_share(self.pregrasp_starts, "pregrasp_starts (--pregrasp-starts)")
+        if self.freeze_normalization and self.resume is None:
+            raise ValueError("--freeze-normalization keeps the statistics of the checkpoint a run resumes from; "
+                             "pass --resume")
         if self.pregrasp_starts > 0.0:
             if self.env_id != GRASP_ID:
                 raise ValueError(f"--pregrasp-starts is a curriculum for {GRASP_ID} (it starts episodes over "
@@ -220,7 +224,8 @@ def train(s: TrainSettings) -> TrainResult:
         if resume_from is not None:
             if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
                 stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
-                stats.training = True
+                # fine-tuning a behaviour-cloned policy: its inputs keep the scale it was fitted on
+                stats.training = not s.freeze_normalization
                 venv = stats
             model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
                                   tensorboard_log=str(out / "tb"))
