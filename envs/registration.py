@@ -32,7 +32,8 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 
 ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     TOUCH_ID: {},
-    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp"},  # the grasp primitive (envs/config.py: GRASP_PRIMITIVE)
+    # the grasp primitive (envs/config.py: GRASP_PRIMITIVE) and the planned grasp in the obs (envs/grasp_proposal.py)
+    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True},
 }
 """Per-id defaults that differ from ``EnvConfig``'s: what ``gymnasium.make(id)`` adds under the
 caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos")`` still
