@@ -1,6 +1,6 @@
 """``openad-gym demo``, the main job: the shipped policies on both envs with the shipped detector.
 
-For each env, the shipped PPO policy (``assets/policies/<env id>/``) is evaluated on training
+For each env, the shipped policy (``assets/policies/<env id>/``) is evaluated on training
 goals and synonyms with ``perception="detector"``; where no policy is shipped the demo says so
 and runs the scripted baseline instead, labelled as such. It prints the success table and
 writes, under ``--out``: each env's report, one combined ``success.png`` and ``demo_strip.png``.
@@ -15,8 +15,8 @@ from pathlib import Path
 
 from openad_gym.agents.envs import OPENAD_ENV_IDS
 from openad_gym.agents.evaluate import EvalSettings, evaluate
-from openad_gym.agents.policies import shipped_policy_dir
-from openad_gym.agents.policy_io import MODEL_FILE
+from openad_gym.agents.policies import how_trained, shipped_policy_dir
+from openad_gym.agents.policy_io import MODEL_FILE, read_meta
 from openad_gym.agents.report import format_table, plot_success, summarize, write_report
 
 
@@ -67,7 +67,8 @@ def demo(s: DemoSettings) -> int:
                   f"instead (ground-truth masks; the perception column says so)", file=sys.stderr)
             settings.perceptions = ("oracle",)
             result = evaluate(settings)
-        label = f"{env_id}: shipped PPO" if shipped else f"{env_id}: scripted baseline (no shipped policy)"
+        label = (f"{env_id}: shipped {how_trained(read_meta(shipped_policy_dir(env_id)))}" if shipped
+                 else f"{env_id}: scripted baseline (no shipped policy)")
         for r in result.records:
             r.policy = label
         records.extend(result.records)

@@ -120,6 +120,11 @@ def check_same_space(policy_space: spaces.Space, env_space: spaces.Space, where:
         )
 
 
+def how_trained(meta: dict) -> str:
+    """How a policy folder was made, for labels: ``BC`` (``demos bc``) or its algorithm (``PPO``)."""
+    return "BC" if meta.get("kind") == "bc" else str(meta.get("algo", "ppo")).upper()
+
+
 def shipped_policy_dir(env_id: str) -> Path:
     """Where the shipped policy of ``env_id`` lives: ``openad_gym/assets/policies/<env id>/``."""
     import openad_gym.assets
@@ -146,9 +151,11 @@ def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool
                 f"no shipped policy for {env_id} (expected {path / MODEL_FILE}); train one with "
                 f"`openad-gym train --env {env_id}` and pass its folder to --policy"
             )
+        meta = read_meta(path)
         if not force:
-            check_env_matches(read_meta(path), env, where=path)
-        return SB3Policy(path, env.observation_space, label=f"shipped PPO ({env_id})", action_space=env.action_space)
+            check_env_matches(meta, env, where=path)
+        return SB3Policy(path, env.observation_space, label=f"shipped {how_trained(meta)} ({env_id})",
+                         action_space=env.action_space)
     if not force:
         check_env_matches(read_meta(resolve_policy_dir(spec)), env, where=spec)
     from openad_gym.agents.rllib_policy import RLlibPolicy, is_rllib_checkpoint

@@ -106,6 +106,9 @@ def test_another_env_id_is_refused_and_evaluation_keywords_may_differ():
     env = gym.make(TOUCH_ID, perception="oracle", goal_set="synonyms", categories=["Mug"])
     assert load_policy("default", env).name.startswith("shipped PPO")
     env.close()
+    env = gym.make(GRASP_ID, perception="oracle", num_points=128)
+    assert load_policy("default", env).name == f"shipped BC ({GRASP_ID})"  # behaviour-cloned: said so
+    env.close()
 
 
 def test_the_default_policy_needs_an_env_that_names_its_id():
