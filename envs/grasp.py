@@ -23,6 +23,10 @@ periods. A failed grasp opens, rises, costs ``FAILED_GRASP_PENALTY`` and hands c
 after ``MAX_GRASP_ATTEMPTS`` failures the primitive is spent (triggers are ignored) and the
 episode runs on to its time limit, so failing never ends an episode early. Reward there: minus
 the tool-centre distance to the region each step, +10 on success.
+
+``grasp_proposal=True`` (also a default here) adds the grasp planned on the perceived cloud to the
+observation (envs/grasp_proposal.py), planned again after a failed grasp away from it; the reset
+option ``start="pregrasp"`` starts the open tool over it (a training curriculum).
 """
 
 from __future__ import annotations
