@@ -27,6 +27,7 @@ from gymnasium import spaces
 
 from openad_gym.control.grasp_planner import complete_by_symmetry, plan_grasp
 from openad_gym.control.robot import MAX_OPENING
+from openad_gym.envs.observations import BIG
 from openad_gym.transforms import object_to_world
 
 PROPOSAL_YAWS = 8
@@ -38,7 +39,7 @@ RETRY_EXCLUSION = 0.02
 def proposal_space() -> dict[str, spaces.Box]:
     """The observation entries of the grasp proposal."""
     return {
-        "grasp_offset": spaces.Box(np.float32(-10.0), np.float32(10.0), (3,), dtype=np.float32),
+        "grasp_offset": spaces.Box(-BIG, BIG, (3,), dtype=np.float32),
         "grasp_plan": spaces.Box(np.array([-1.0, 0.0, 0.0, 0.0], np.float32), np.ones(4, np.float32), dtype=np.float32),
     }
 
@@ -67,7 +68,7 @@ class GraspProposal:
                 obj_mat: np.ndarray) -> dict[str, np.ndarray]:
         """The observation entries for the tool at ``tcp_pos``/``tcp_mat`` and the object's pose."""
         centre = obj_pos + obj_mat @ self.centre
-        offset = np.clip(tcp_mat.T @ (centre - tcp_pos), -10.0, 10.0).astype(np.float32)
+        offset = np.clip(tcp_mat.T @ (centre - tcp_pos), -BIG, BIG).astype(np.float32)
         turn = half_turn(yaw_of(obj_mat) + self.yaw - tcp_yaw) / (np.pi / 2)
         plan = np.array([turn, min(self.width / MAX_OPENING, 1.0), min(max(self.score, 0.0), 1.0),
                          float(self.feasible)], dtype=np.float32)

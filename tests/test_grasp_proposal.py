@@ -10,14 +10,9 @@ import torch
 
 import openad_gym  # noqa: F401
 from openad_gym.envs.grasp_proposal import GraspProposal, half_turn, propose_grasp, yaw_of
-from openad_gym.transforms import closing_axis
+from openad_gym.transforms import closing_axis, rot_z
 
 torch.set_num_threads(1)
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def test_half_turn_wraps_to_a_half_open_half_turn():
