@@ -2,6 +2,9 @@
 # Idempotent set-up: a .venv with torch==2.13.0 (CPU build on disk) first, then the package.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# No wheel cache: every package is installed once per venv, and a cache only doubles the disk used
+# (CI once ran out of space in the second venv's install).
+export PIP_NO_CACHE_DIR=1
 PY=${PYTHON:-python3.11}
 command -v "$PY" >/dev/null 2>&1 || PY=python3
 if [ ! -x .venv/bin/python ]; then
@@ -37,5 +40,5 @@ if [ -z "${OPENAD_NO_RLLIB:-}" ]; then
         .venv-rllib/bin/python -m pip install -q -e ".[dev,rllib]"
         touch "$stamp"
     fi
-    mpnet .venv-rllib/bin/python
+    # no mpnet weights there: tests/test_rllib.py runs with oracle perception (no text encoder)
 fi
