@@ -38,7 +38,7 @@ from openad_gym.envs.config import CONTROL_MODES, GRASP_PRIMITIVE, EnvConfig
 from openad_gym.envs.control import EndEffectorControl, FailureCheck
 from openad_gym.envs.goals import UNREACHABLE, Goal
 from openad_gym.envs.ground_truth import GroundTruthRegion
-from openad_gym.envs.observations import EnvObserver, ObservationConfig, RegionSummary
+from openad_gym.envs.observations import EnvObserver, ObservationConfig, RegionSummary, command_entry, command_space
 from openad_gym.envs.registration import ENV_DEFAULTS
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
@@ -121,6 +121,8 @@ class OpenADBaseEnv(gymnasium.Env):
         self.observer = EnvObserver(self.obs_cfg, table_centre, cfg.depth_backend, cfg.depth_noise)
         self.obs_builder = self.observer.builder
         self.observation_space = self.observer.space
+        if cfg.command_obs:
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **command_space()})
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
@@ -324,8 +326,11 @@ class OpenADBaseEnv(gymnasium.Env):
         pads = np.zeros(2)
         if contacts.count:
             pads[np.unique(contacts.finger)] = 1.0
-        return self.observer.observe(self.scene, pads, obj_pos, obj_mat, ep.centre_local, ep.goal_embedding,
-                                     self.view, self.region, self.np_random)
+        obs = self.observer.observe(self.scene, pads, obj_pos, obj_mat, ep.centre_local, ep.goal_embedding,
+                                    self.view, self.region, self.np_random)
+        if self.cfg.command_obs:
+            obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
+        return obs
 
     def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:
         ep = self.episode

@@ -19,6 +19,9 @@ axes, origin at the tool centre), which is what a policy needs to move toward a 
 - ``region_size`` (1,): fraction of the object's cloud in the predicted region (0: nothing found).
 - ``object_pos`` (3,): the object's bounding-box centre.
 - ``goal_embedding`` (D,): the goal phrase's text embedding (only with ``goal_embedding=True``).
+- ``tcp_command`` (3,): the controller's commanded tool-centre target minus the tool centre
+  (only with ``command_obs=True``; :func:`command_entry`). Actions move that target, not the
+  tool (envs/control.py), so without it the policy acts on a state it cannot see.
 
 ``"depth"`` adds ``depth`` and ``affordance_mask``: (1, H, W) uint8 images aligned pixel for
 pixel, channel-first for SB3's ``NatureCNN``. Depth maps ``depth_range`` linearly to 1..255 (0 = no
@@ -71,6 +74,17 @@ class ObservationConfig:
 
 def _box(*shape: int, low: float = -BIG, high: float = BIG) -> spaces.Box:
     return spaces.Box(low=np.float32(low), high=np.float32(high), shape=shape, dtype=np.float32)
+
+
+def command_space() -> dict[str, spaces.Box]:
+    """The ``tcp_command`` entry (``command_obs=True``)."""
+    return {"tcp_command": _box(3)}
+
+
+def command_entry(command: np.ndarray, tcp_pos: np.ndarray, tcp_mat: np.ndarray) -> dict[str, np.ndarray]:
+    """``tcp_command``: the commanded tool-centre target (world) minus the tool centre, gripper frame."""
+    offset = np.asarray(tcp_mat).T @ (np.asarray(command, dtype=float) - np.asarray(tcp_pos, dtype=float))
+    return {"tcp_command": np.clip(offset, -BIG, BIG).astype(np.float32)}
 
 
 def observation_space(cfg: ObservationConfig) -> spaces.Dict:

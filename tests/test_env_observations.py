@@ -98,3 +98,30 @@ def test_bad_observation_config():
         ObservationConfig(obs_mode="rgb")
     with pytest.raises(ValueError, match="36 x 36"):
         ObservationConfig(image_width=32)
+
+
+def test_command_entry_is_the_target_offset_in_the_gripper_frame():
+    from openad_gym.envs.observations import command_entry
+    from openad_gym.transforms import rot_z
+
+    mat = rot_z(np.pi / 2)  # gripper x along world y
+    out = command_entry(np.array([1.0, 2.5, 3.0]), np.array([1.0, 2.0, 3.0]), mat)["tcp_command"]
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, [0.5, 0.0, 0.0], atol=1e-7)  # world +y is gripper +x here
+
+
+def test_command_obs_tracks_the_commanded_target():
+    import gymnasium as gym
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", command_obs=True)
+    obs, _ = env.reset(seed=0)
+    assert "tcp_command" in env.observation_space.spaces and env.observation_space.contains(obs)
+    np.testing.assert_allclose(obs["tcp_command"], 0.0, atol=1e-6)  # at reset the arm holds where it is
+    u = env.unwrapped
+    obs, *_ = env.step(np.array([0.0, 0.0, -1.0, 0.0], dtype=np.float32))  # command 2 cm down
+    world = u.scene.tcp_mat @ obs["tcp_command"]
+    np.testing.assert_allclose(world, u.control.target - u.scene.tcp_pos, atol=1e-6)
+    assert world[2] < -0.002  # the tool lags the commanded target it is moving to
+    assert "tcp_command" not in gym.make("OpenADTouch-v0", perception="oracle").observation_space.spaces
+    with pytest.raises(ValueError, match="command_obs must be True or False"):
+        gym.make("OpenADTouch-v0", perception="oracle", command_obs="yes")
