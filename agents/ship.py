@@ -12,7 +12,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from openad_gym.agents.policies import shipped_policy_dir
+from openad_gym.agents.policies import how_trained, shipped_policy_dir
 from openad_gym.agents.policy_io import META_FILE, read_meta, resolve_policy_dir
 from openad_gym.atomic import atomic_dir, write_json, write_text
 
@@ -21,7 +21,7 @@ def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: lis
               notes: str = "", policy: str = "default") -> str:
     """The markdown card of a shipped policy (``policy``: how ``--policy`` names it)."""
     lines = [
-        f"# Shipped policy: {env_id} ({meta.get('algo', 'ppo').upper()})", "",
+        f"# Shipped policy: {env_id} ({how_trained(meta)})", "",
         "| what | value |", "|---|---|",
         f"| training command | `{run.get('command', '?')}` |",
         f"| seed | {meta.get('seed', '?')} |",
