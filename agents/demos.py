@@ -16,7 +16,11 @@ terminations and truncations, and a per-step ``is_success`` info. Its metadata c
 phrase, the affordance it names, the category, the reset seed and options, and whether the
 episode succeeded. Episodes follow the evaluation plan (:func:`agents.evaluate.plan_episodes`):
 episode ``i`` resets with ``seed + i`` on the plan's goal and category, so a dataset is
-reproducible and comparable with ``openad-gym evaluate --policy scripted``.
+reproducible and comparable with ``openad-gym evaluate --policy scripted``. The default first
+seed, :data:`DEMO_SEED`, keeps demonstrations off the evaluation seeds this project reports on
+(1000+, 2000+, 5000+): an evaluation episode is the same scene as the demo episode of the same
+reset seed whenever the two plans draw the same goal and category there (59 of the 200 training
+word episodes from seed 1000 were, for a 1,200-episode dataset from seed 0).
 
 Only successful episodes are kept unless ``keep_all``. The dataset is written to a hidden
 temporary folder beside its final place and moved there at the end: an interrupted or failed
@@ -54,6 +58,8 @@ DEFAULT_ROOT = Path("runs/minari")
 """Where datasets go when neither ``--root`` nor ``$MINARI_DATASETS_PATH`` says."""
 DATA_FORMATS = ("arrow", "parquet", "hdf5")
 """Minari's storage formats: Arrow IPC (the default here), Parquet (smaller), HDF5 (needs h5py)."""
+DEMO_SEED = 10_000
+"""Default first reset seed of a collection: above every evaluation seed range used here."""
 ALGORITHM_NAME = "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)"
 
 
@@ -118,7 +124,7 @@ class CollectSettings:
     env_id: str
     episodes: int = 100
     goals: str = "train"
-    seed: int = 0
+    seed: int = DEMO_SEED
     perception: str = "detector"
     dataset_id: str | None = None  # default: openad/<task>-scripted-v0
     root: Path | None = None       # default: $MINARI_DATASETS_PATH or runs/minari
@@ -389,7 +395,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--env", required=True, help=f"env id: {' or '.join(OPENAD_ENV_IDS)}")
     c.add_argument("--episodes", type=int, required=True, help="episodes to run (the plan of openad-gym evaluate)")
     c.add_argument("--goals", default="train", help="train | synonyms | all | goal file")
-    c.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i")
+    c.add_argument("--seed", type=int, default=DEMO_SEED,
+                   help=f"episode i resets with seed + i (default {DEMO_SEED}: off the evaluation seeds)")
     c.add_argument("--perception", default="detector", help="detector (default) or oracle")
     c.add_argument("--dataset-id", default=None, help="Minari id (default openad/<task>-scripted-v0)")
     c.add_argument("--root", type=Path, default=None,

@@ -45,7 +45,7 @@ OpenADTouch-v0:
 def demos(tmp_path_factory):
     """Three Touch episodes of the planner (oracle masks, state obs), failures kept; a tiny PPO file."""
     root = tmp_path_factory.mktemp("minari")
-    collect(CollectSettings(env_id=ENV, episodes=3, perception="oracle", root=root, keep_all=True,
+    collect(CollectSettings(env_id=ENV, episodes=3, seed=0, perception="oracle", root=root, keep_all=True,
                             progress_bar=False))
     hp = tmp_path_factory.mktemp("hp")
     (hp / "ppo.yaml").write_text(TINY_YAML)

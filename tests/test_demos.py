@@ -23,8 +23,14 @@ EPISODES = 3  # seeds 0, 1, 2: press / Keyboard, lift / Bag, display / Laptop
 
 
 def _settings(root: Path, **kw) -> CollectSettings:
-    return CollectSettings(**({"env_id": ENV, "episodes": EPISODES, "perception": "oracle", "root": root,
+    return CollectSettings(**({"env_id": ENV, "episodes": EPISODES, "seed": 0, "perception": "oracle", "root": root,
                                "progress_bar": False} | kw))
+
+
+def test_demos_default_to_seeds_off_the_evaluation_seeds():
+    from openad_gym.agents.demos import DEMO_SEED
+
+    assert CollectSettings(env_id=ENV).seed == DEMO_SEED >= 10_000
 
 
 def _rerun(episodes: int = EPISODES, seed: int = 0):
