@@ -51,7 +51,10 @@ PRIMITIVE_HOLD_STEPS = 14  # control periods it may hold after the lift (success
 PRIMITIVE_RELEASE_STEPS = 6  # control periods to open and rise after a failed grasp
 MAX_GRASP_ATTEMPTS = 3
 FAILED_GRASP_PENALTY = 0.5
-PRIMITIVE_SQUEEZE = 0.006  # m the held opening is commanded inside the width the pads closed to
+PRIMITIVE_SQUEEZE = 0.02  # m the held opening is commanded inside the width the pads closed to
+# (the scripted planner under the primitive, detector, 100 episodes from seed 5000: 0.006 m 50%,
+# 0.02 m 65%; 60 from seed 1000: 0.006 46.7%, 0.012 48.3%, 0.02 53.3%; a shut command, 0.085,
+# let a bottle's neck slip out of the pads in tests/test_grasp.py)
 
 
 START_MODES = ("home", "pregrasp")
