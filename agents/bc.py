@@ -49,7 +49,7 @@ _NOT_POLICY_KEYWORDS = ("perception", "detector", "render_mode")
 class BCSettings:
     """What one ``demos bc`` call does."""
 
-    dataset: str                 # a dataset id (in root) or a dataset folder
+    dataset: str | list[str]     # a dataset id (in root) or a dataset folder; several: their episodes together
     out: Path                    # the policy folder to write
     root: Path | None = None     # folder of datasets (default $MINARI_DATASETS_PATH or runs/minari)
     steps: int = 2000            # gradient steps
@@ -98,6 +98,18 @@ class DemoArrays:
                else self.observations[mask])
         return DemoArrays(obs, self.actions[mask], self.rewards[mask], self.episode[mask],
                           int(len(np.unique(self.episode[mask]))))
+
+
+def concat_demos(parts: list[DemoArrays]) -> DemoArrays:
+    """Several datasets' steps as one (episode numbers run on across the parts)."""
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [p.episodes for p in parts[:-1]])
+    first = parts[0].observations
+    obs: Any = ({k: np.concatenate([p.observations[k] for p in parts]) for k in first} if isinstance(first, dict)
+                else np.concatenate([p.observations for p in parts]))
+    return DemoArrays(obs, np.concatenate([p.actions for p in parts]), np.concatenate([p.rewards for p in parts]),
+                      np.concatenate([p.episode + o for p, o in zip(parts, offsets)]), sum(p.episodes for p in parts))
 
 
 def demo_arrays(dataset: Any) -> DemoArrays:
@@ -216,15 +228,23 @@ def behaviour_clone(s: BCSettings) -> BCResult:
     out = Path(s.out)
     if out.exists() and not s.overwrite:
         raise FileExistsError(f"--out {out} already exists; pass --overwrite to replace it, or another --out")
-    dataset = load_demos(s.dataset, s.root)
+    names = [s.dataset] if isinstance(s.dataset, (str, Path)) else list(s.dataset)
+    if not names:
+        raise ValueError("no dataset given (--dataset)")
+    datasets = [load_demos(name, s.root) for name in names]
+    dataset = datasets[0]
     env_id, dataset_kwargs = dataset_env(dataset)
+    for other in datasets[1:]:  # one env configuration: the clone is made for one
+        if dataset_env(other) != (env_id, dataset_kwargs):
+            raise ValueError(f"dataset {other.id} was collected on {dataset_env(other)}, dataset {dataset.id} on "
+                             f"{(env_id, dataset_kwargs)}: clone datasets of one env id and keywords together")
     yaml_cfg = resolve_config(TrainSettings(env_id=env_id, algo="ppo", hyperparams_dir=s.hyperparams_dir))
     env_kwargs = _policy_env_kwargs(env_id, dataset_kwargs, yaml_cfg.env_kwargs)
     cfg = resolve_config(TrainSettings(env_id=env_id, algo="ppo", env_kwargs=env_kwargs,
                                        hyperparams_dir=s.hyperparams_dir))
     cfg.env_kwargs = env_kwargs
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
-    demos = demo_arrays(dataset)
+    demos = concat_demos([demo_arrays(d) for d in datasets])
     train_part, held_part = _split(demos, s.holdout, s.seed)
 
     threads_before = torch.get_num_threads()
@@ -234,7 +254,8 @@ def behaviour_clone(s: BCSettings) -> BCResult:
     build_cfg.env_kwargs = {**env_kwargs, "perception": "oracle"}
     venv = build_vec_env(build_cfg, 1, s.seed, training=True)
     try:
-        check_same_space(dataset.observation_space, venv.observation_space, f"dataset {dataset.id}")
+        for d in datasets:
+            check_same_space(d.observation_space, venv.observation_space, f"dataset {d.id}")
         if dataset.action_space.shape != venv.action_space.shape:
             raise ValueError(f"dataset {dataset.id} has actions of shape {dataset.action_space.shape}, "
                              f"{env_id} under {env_kwargs} takes {venv.action_space.shape}")
@@ -301,7 +322,9 @@ def behaviour_clone(s: BCSettings) -> BCResult:
         policy.set_training_mode(False)
         wall = time.time() - start
         metrics = {
-            "dataset": dataset.id, "dataset_path": str(dataset.storage.data_path),
+            "dataset": dataset.id if len(datasets) == 1 else [d.id for d in datasets],
+            "dataset_path": (str(dataset.storage.data_path) if len(datasets) == 1
+                             else [str(d.storage.data_path) for d in datasets]),
             "dataset_perception": dataset_kwargs.get("perception"),
             "episodes": demos.episodes, "train_episodes": train_part.episodes,
             "held_out_episodes": held_part.episodes if held_part is not None else 0,
@@ -325,7 +348,8 @@ def behaviour_clone(s: BCSettings) -> BCResult:
 def add_bc_command(gsub: argparse._SubParsersAction) -> None:
     """Add ``demos bc`` to the ``demos`` group."""
     b = gsub.add_parser("bc", help="behaviour cloning of a demos dataset into the PPO policy (a policy folder)")
-    b.add_argument("--dataset", required=True, help="dataset id (in --root) or dataset folder")
+    b.add_argument("--dataset", required=True, nargs="+",
+                   help="dataset id (in --root) or dataset folder; several: their episodes cloned together")
     b.add_argument("--root", type=Path, default=None, help="folder of datasets (default $MINARI_DATASETS_PATH or runs/minari)")
     b.add_argument("--out", type=Path, required=True, help="policy folder to write")
     b.add_argument("--steps", type=int, default=2000, help="gradient steps")
@@ -344,7 +368,7 @@ def add_bc_command(gsub: argparse._SubParsersAction) -> None:
 
 def _bc(args: argparse.Namespace) -> int:
     result = behaviour_clone(BCSettings(
-        dataset=args.dataset, out=args.out, root=args.root, steps=args.steps, batch_size=args.batch_size,
+        dataset=args.dataset[0] if len(args.dataset) == 1 else args.dataset, out=args.out, root=args.root, steps=args.steps, batch_size=args.batch_size,
         learning_rate=args.lr, value_coef=args.value_coef, log_std_floor=args.log_std_floor,
         holdout=args.holdout, seed=args.seed, hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR,
         torch_threads=args.threads, overwrite=args.overwrite, progress_bar=not args.no_progress,
