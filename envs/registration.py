@@ -32,8 +32,9 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 
 ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     TOUCH_ID: {},
-    # the grasp primitive (envs/config.py: GRASP_PRIMITIVE) and the planned grasp in the obs (envs/grasp_proposal.py)
-    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True},
+    # the grasp primitive (envs/config.py: GRASP_PRIMITIVE), the planned grasp in the obs (envs/grasp_proposal.py)
+    # and the controller's commanded target in the obs (command_obs: tcp_command)
+    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True, "command_obs": True},
 }
 """Per-id defaults that differ from ``EnvConfig``'s: what ``gymnasium.make(id)`` adds under the
 caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos")`` still

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The shipped OpenADGrasp-v0 policy from nothing, in step budgets (no wall-clock cap):
-#   1. 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal in
-#      the observation and the shipped detector (episodes planned from seed 0; the successful
-#      ones are kept) as a Minari dataset (about 18 min on one core);
-#   2. behaviour cloning into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO section of
-#      agents/hyperparams/ppo.yaml), 20,000 gradient steps (about 3 min).
+#   1. 2 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal
+#      and the commanded target in the observation and the shipped detector (episodes planned from
+#      seeds 10000 and 11200, off the evaluation seeds; the successful ones are kept) as two Minari
+#      datasets (about 14 min each on one core; run them on two cores at once if you like);
+#   2. behaviour cloning of both into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO
+#      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 3.5 min).
 # Usage: bash scripts/train_grasp.sh [POLICY_FOLDER]   (default runs/grasp/bc; the dataset goes to
 # $MINARI_DATASETS_PATH or runs/minari). PPO fine-tuning from it is one more command (not shipped:
 # it did not improve on the clone, assets/policies/OpenADGrasp-v0/card.md):
@@ -14,7 +15,10 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 out=${1:-runs/grasp/bc}
 G=.venv/bin/openad-gym
-$G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 0 \
-    --env-kwargs '{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp"}' \
-    --dataset-id openad/grasp-proposal1200-v0 --overwrite --no-progress
-$G demos bc --dataset openad/grasp-proposal1200-v0 --out "$out" --steps 20000 --seed 0 --overwrite --no-progress
+kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true}'
+$G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 10000 --env-kwargs "$kw" \
+    --dataset-id openad/grasp-command1200s-v0 --overwrite --no-progress
+$G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 11200 --env-kwargs "$kw" \
+    --dataset-id openad/grasp-command1200s-b-v0 --overwrite --no-progress
+$G demos bc --dataset openad/grasp-command1200s-v0 openad/grasp-command1200s-b-v0 --out "$out" --steps 40000 \
+    --seed 0 --overwrite --no-progress

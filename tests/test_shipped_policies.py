@@ -60,7 +60,8 @@ def test_grasp_defaults_to_the_primitive_and_the_proposal_whichever_way_it_is_ma
     from openad_gym.envs.config import GRASP_PRIMITIVE
     from openad_gym.envs.grasp import OpenADGraspEnv
 
-    assert ENV_DEFAULTS == {TOUCH_ID: {}, GRASP_ID: {"control_mode": GRASP_PRIMITIVE, "grasp_proposal": True}}
+    assert ENV_DEFAULTS == {TOUCH_ID: {}, GRASP_ID: {"control_mode": GRASP_PRIMITIVE, "grasp_proposal": True,
+                                                     "command_obs": True}}
     assert gym.spec(GRASP_ID).kwargs == ENV_DEFAULTS[GRASP_ID]
     made = gym.make(GRASP_ID, perception="oracle", num_points=128)
     direct = OpenADGraspEnv(perception="oracle", num_points=128)
@@ -68,7 +69,7 @@ def test_grasp_defaults_to_the_primitive_and_the_proposal_whichever_way_it_is_ma
     assert made.unwrapped.cfg.control_mode == direct.cfg.control_mode == GRASP_PRIMITIVE
     assert made.action_space.shape == direct.action_space.shape == vec.single_action_space.shape == (5,)
     for space in (made.observation_space, direct.observation_space, vec.single_observation_space):
-        assert {"grasp_offset", "grasp_plan"} <= set(space.spaces)
+        assert {"grasp_offset", "grasp_plan", "tcp_command"} <= set(space.spaces)
     old = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos")
     assert old.action_space.shape == (4,)  # the explicit keyword still wins
     for env in (made, direct, vec, old):
