@@ -368,7 +368,8 @@ def add_bc_command(gsub: argparse._SubParsersAction) -> None:
 
 def _bc(args: argparse.Namespace) -> int:
     result = behaviour_clone(BCSettings(
-        dataset=args.dataset[0] if len(args.dataset) == 1 else args.dataset, out=args.out, root=args.root, steps=args.steps, batch_size=args.batch_size,
+        dataset=args.dataset[0] if len(args.dataset) == 1 else args.dataset, out=args.out, root=args.root,
+        steps=args.steps, batch_size=args.batch_size,
         learning_rate=args.lr, value_coef=args.value_coef, log_std_floor=args.log_std_floor,
         holdout=args.holdout, seed=args.seed, hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR,
         torch_threads=args.threads, overwrite=args.overwrite, progress_bar=not args.no_progress,
