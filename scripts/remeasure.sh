@@ -20,6 +20,7 @@ grasp_stream() {
     $E --env OpenADGrasp-v0 --policy assets/policies/OpenADGrasp-v0 --goals train --episodes 200 --seed 1000 --out $OUT/grasp_train
     $E --env OpenADGrasp-v0 --policy assets/policies/OpenADGrasp-v0 --goals synonyms --episodes 200 --seed 2000 --out $OUT/grasp_synonyms
     $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw"}' --goals train --episodes 200 --seed 1000 --out $OUT/grasp_scripted_train
+    $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": true}' --goals train --episodes 200 --seed 1000 --out $OUT/grasp_scripted_primitive_train
     $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw", "grasp_approach": "side"}' --goals assets/baselines/OpenADGrasp-v0_scripted_wrap_grasp_side/goals.txt --episodes 100 --seed 1000 --out $OUT/grasp_scripted_wrap_grasp_side
 }
 touch_stream > "$OUT/touch_stream.log" 2>&1 &
