@@ -100,23 +100,13 @@ class DemoArrays:
                           int(len(np.unique(self.episode[mask]))))
 
 
-def concat_demos(parts: list[DemoArrays]) -> DemoArrays:
-    """Several datasets' steps as one (episode numbers run on across the parts)."""
-    if len(parts) == 1:
-        return parts[0]
-    offsets = np.cumsum([0] + [p.episodes for p in parts[:-1]])
-    first = parts[0].observations
-    obs: Any = ({k: np.concatenate([p.observations[k] for p in parts]) for k in first} if isinstance(first, dict)
-                else np.concatenate([p.observations for p in parts]))
-    return DemoArrays(obs, np.concatenate([p.actions for p in parts]), np.concatenate([p.rewards for p in parts]),
-                      np.concatenate([p.episode + o for p, o in zip(parts, offsets)]), sum(p.episodes for p in parts))
-
-
-def demo_arrays(dataset: Any) -> DemoArrays:
-    """Every step of ``dataset`` (a MinariDataset): obs ``t`` (of ``T + 1``), action, reward ``t``."""
+def demo_arrays(*datasets: Any) -> DemoArrays:
+    """Every step of ``datasets`` (MinariDatasets; several: one after the other, episodes numbered
+    on across them): obs ``t`` (of ``T + 1``), action, reward ``t``."""
     obs_parts: list[Any] = []
     actions, rewards, episode = [], [], []
-    for i, ep in enumerate(dataset.iterate_episodes()):
+    episodes = (ep for d in datasets for ep in d.iterate_episodes())
+    for i, ep in enumerate(episodes):
         n = len(ep.rewards)
         if isinstance(ep.observations, dict):
             obs_parts.append({k: np.asarray(v)[:n] for k, v in ep.observations.items()})
@@ -126,7 +116,7 @@ def demo_arrays(dataset: Any) -> DemoArrays:
         rewards.append(np.asarray(ep.rewards, dtype=np.float64))
         episode.append(np.full(n, i))
     if not actions:
-        raise ValueError(f"dataset {dataset.id} has no episodes to clone")
+        raise ValueError(f"dataset {', '.join(d.id for d in datasets)} has no episodes to clone")
     if isinstance(obs_parts[0], dict):
         obs: Any = {k: np.concatenate([p[k] for p in obs_parts]) for k in obs_parts[0]}
     else:
@@ -244,7 +234,7 @@ def behaviour_clone(s: BCSettings) -> BCResult:
                                        hyperparams_dir=s.hyperparams_dir))
     cfg.env_kwargs = env_kwargs
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
-    demos = concat_demos([demo_arrays(d) for d in datasets])
+    demos = demo_arrays(*datasets)
     train_part, held_part = _split(demos, s.holdout, s.seed)
 
     threads_before = torch.get_num_threads()
@@ -368,8 +358,7 @@ def add_bc_command(gsub: argparse._SubParsersAction) -> None:
 
 def _bc(args: argparse.Namespace) -> int:
     result = behaviour_clone(BCSettings(
-        dataset=args.dataset[0] if len(args.dataset) == 1 else args.dataset, out=args.out, root=args.root,
-        steps=args.steps, batch_size=args.batch_size,
+        dataset=args.dataset, out=args.out, root=args.root, steps=args.steps, batch_size=args.batch_size,
         learning_rate=args.lr, value_coef=args.value_coef, log_std_floor=args.log_std_floor,
         holdout=args.holdout, seed=args.seed, hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR,
         torch_threads=args.threads, overwrite=args.overwrite, progress_bar=not args.no_progress,

@@ -146,15 +146,13 @@ def test_bad_settings_and_cli(demos, tmp_path, capsys):
 
 
 def test_several_datasets_are_cloned_together_and_must_share_the_env(demos, tmp_path):
-    from openad_gym.agents.bc import concat_demos
-
     root, _ = demos
     collect(CollectSettings(env_id=ENV, episodes=2, seed=3, perception="oracle", root=root, keep_all=True,
                             dataset_id="openad/touch-more-v0", progress_bar=False))
     both = _bc(demos, tmp_path / "both", dataset=[ID, "openad/touch-more-v0"], steps=5, holdout=0.0)
     assert both.metrics["dataset"] == [ID, "openad/touch-more-v0"] and both.metrics["episodes"] == 5
     a, b = (demo_arrays(load_demos(i, root)) for i in (ID, "openad/touch-more-v0"))
-    joined = concat_demos([a, b])
+    joined = demo_arrays(load_demos(ID, root), load_demos("openad/touch-more-v0", root))
     assert joined.episodes == 5 and len(joined.actions) == len(a.actions) + len(b.actions)
     assert sorted(set(joined.episode.tolist())) == [0, 1, 2, 3, 4]  # the second part's episodes run on
     np.testing.assert_array_equal(joined.actions[len(a.actions):], b.actions)
