@@ -130,6 +130,7 @@ class CollectSettings:
     root: Path | None = None       # default: $MINARI_DATASETS_PATH or runs/minari
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     keep_all: bool = False         # keep failed episodes too (their metadata says success=False)
+    action_noise: float = 0.0      # std of the noise on the executed motion (recorded: the planner's action)
     overwrite: bool = False
     data_format: str = "arrow"
     progress_bar: bool = True
@@ -145,6 +146,9 @@ class CollectSettings:
                              f"demos are collected on {', '.join(OPENAD_ENV_IDS)}")
         check_int(self.episodes, "episodes (--episodes)")
         check_int(self.seed, "seed (--seed)", low=0)
+        if not isinstance(self.action_noise, (int, float)) or not 0.0 <= self.action_noise <= 1.0:
+            raise ValueError(f"action_noise (--action-noise) must be a number in [0, 1] (action units), "
+                             f"got {self.action_noise!r}")
         if self.perception not in PERCEPTIONS:
             raise ValueError(f"unknown perception {self.perception!r} (--perception); use one of "
                              f"{', '.join(PERCEPTIONS)}")
@@ -204,15 +208,36 @@ def _stack(items: list[Any]) -> Any:
     return np.stack([np.asarray(o) for o in items])
 
 
-def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any]) -> _Episode:
-    """Reset ``env`` with ``seed`` / ``options`` and run ``policy`` to the episode's end."""
+def perturb(action: np.ndarray, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """``action`` with Gaussian noise (std ``noise``, in action units) on its motion entries: the
+    tool-centre move and the yaw rate when there is one (not the gripper, which is last, nor the
+    ``grasp_approach="auto"`` orientation entry before it); clipped to the action box [-1, 1]."""
+    out = np.array(action, dtype=np.float32, copy=True)
+    n = min(4, out.shape[-1] - 1)
+    out[:n] = np.clip(out[:n] + rng.normal(0.0, noise, n), -1.0, 1.0)
+    return out
+
+
+def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any],
+                   action_noise: float = 0.0) -> _Episode:
+    """Reset ``env`` with ``seed`` / ``options`` and run ``policy`` to the episode's end.
+
+    With ``action_noise`` > 0 the env executes a perturbed action (:func:`perturb`, noise drawn
+    from ``seed``) while the policy's own action is what is recorded, so the demonstrations show
+    how the planner corrects a drift (DART, Laskey et al. 2017); a policy with ``sync_command``
+    re-reads the env's commanded target after each perturbed step.
+    """
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(env, obs, info)
+    rng = np.random.default_rng(seed)
     observations, actions, rewards, terms, truncs = [obs], [], [], [], []
     successes = [bool(info.get("is_success", False))]
     while True:
         action = np.asarray(policy.act(obs))
-        obs, reward, terminated, truncated, info = env.step(action)
+        executed = perturb(action, action_noise, rng) if action_noise > 0 else action
+        obs, reward, terminated, truncated, info = env.step(executed)
+        if action_noise > 0 and hasattr(policy, "sync_command"):
+            policy.sync_command()
         observations.append(obs)
         actions.append(action)
         rewards.append(float(reward))
@@ -298,7 +323,9 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                     "algorithm_name": ALGORITHM_NAME, "author": {"openad-gym"},
                     "description": (f"{'All' if s.keep_all else 'Successful'} episodes of the scripted planner "
                                     f"({getattr(policy, 'name', 'policy')}) on {s.env_id} with {s.perception} "
-                                    f"perception, goals {s.goals!r}, episodes planned from seed {s.seed} "
+                                    f"perception, goals {s.goals!r}, episodes planned from seed {s.seed}"
+                                    + (f", executed actions perturbed by noise of std {s.action_noise}"
+                                       if s.action_noise else "") + " "
                                     f"(openad-gym demos collect)"),
                     "requirements": _requirements(),
                 })
@@ -306,7 +333,7 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                 for plan in bar:
                     options = plan_options(plan)
                     errors_before = env.errors
-                    ep = record_episode(env, policy, plan.seed, options)
+                    ep = record_episode(env, policy, plan.seed, options, s.action_noise)
                     tried += 1
                     success = bool(ep.successes.any())
                     successes += success
@@ -330,7 +357,8 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                                      f"nothing written (collect more --episodes, or keep failures with --all)")
                 storage.update_metadata({"openad_gym": {
                     "env_id": s.env_id, "env_kwargs": kwargs, "perception": s.perception, "goals": s.goals,
-                    "seed": s.seed, "episodes_tried": tried, "episodes_kept": kept, "successes": successes,
+                    "seed": s.seed, "action_noise": s.action_noise, "episodes_tried": tried, "episodes_kept": kept,
+                    "successes": successes,
                     "success_rate": successes / tried, "keep_all": s.keep_all,
                     "wall_s": time.time() - start,
                 }})
@@ -402,6 +430,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--root", type=Path, default=None,
                    help=f"folder of datasets (default $MINARI_DATASETS_PATH, else {DEFAULT_ROOT})")
     c.add_argument("--all", action="store_true", help="keep failed episodes too (metadata success=False)")
+    c.add_argument("--action-noise", type=float, default=0.0,
+                   help="std (action units) of noise on the executed motion; the planner's own action is "
+                        "recorded (DART); default 0")
     c.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     c.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
     c.add_argument("--data-format", default="arrow", choices=DATA_FORMATS)
@@ -422,7 +453,7 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        overwrite=args.overwrite, data_format=args.data_format, progress_bar=not args.no_progress,
+        action_noise=args.action_noise, overwrite=args.overwrite, data_format=args.data_format, progress_bar=not args.no_progress,
     ))
     if result.interrupted:
         return 130

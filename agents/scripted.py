@@ -405,6 +405,16 @@ class ScriptedPolicy:
         x = scene.data.site_xmat[scene.tcp_site_id].reshape(3, 3)[:, 0]
         return bool(abs(x[2]) > 0.9)
 
+    def sync_command(self) -> None:
+        """Mirror the env's commanded target again (after an action other than ours was executed,
+        e.g. a perturbed one while collecting demonstrations)."""
+        u = self._env.unwrapped if self._env is not None else None
+        control = getattr(u, "control", None)
+        if control is None:
+            return
+        origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+        self._command = np.asarray(control.target, dtype=float) - origin
+
     # Action -------------------------------------------------------------------------------------
     def _action(self, goal: np.ndarray, tcp: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
         """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last.

@@ -11,9 +11,9 @@ import pytest
 minari = pytest.importorskip("minari")
 
 from openad_gym.agents.demos import (CollectSettings, collect, dataset_env, episode_metadata,  # noqa: E402
-                                     load_demos, record_episode)
+                                     load_demos, perturb, record_episode)
 from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes  # noqa: E402
-from openad_gym.agents.scripted import ScriptedPolicy  # noqa: E402
+from openad_gym.agents.scripted import ScriptedPolicy, gripper_to_world  # noqa: E402
 from openad_gym.cli import main  # noqa: E402
 from openad_gym.envs.sampler import plan_options  # noqa: E402
 
@@ -140,6 +140,46 @@ def test_depth_observations_keep_the_affordance_mask_losslessly(tmp_path):
         np.testing.assert_array_equal(ep.observations[key], rec.observations[key])
 
 
+def test_perturb_moves_only_the_motion_entries_within_the_box():
+    rng = np.random.default_rng(0)
+    action = np.array([0.5, -1.0, 0.0, 0.2, 1.0], dtype=np.float32)  # move, yaw rate, gripper
+    out = np.stack([perturb(action, 0.3, rng) for _ in range(2000)])
+    assert np.all(out[:, 4] == 1.0) and np.all(np.abs(out) <= 1.0)
+    assert np.std(out[:, 2]) == pytest.approx(0.3, rel=0.1) and np.mean(out[:, 0]) == pytest.approx(0.5, abs=0.03)
+    assert np.all(out[:, 1] >= -1.0) and np.mean(out[:, 1] > -1.0) > 0.4  # clipped at the box edge
+    np.testing.assert_array_equal(action, np.float32([0.5, -1.0, 0.0, 0.2, 1.0]))  # the recorded action is left as it was
+    touch = perturb(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32), 0.3, rng)
+    assert touch[3] == -1.0 and np.any(touch[:3] != 0.0)
+
+
+class _Recording(ScriptedPolicy):
+    """The planner, keeping the commanded target it mirrors after each step."""
+
+    def act(self, obs):
+        self.mirrors = [*getattr(self, "mirrors", []), self._command.copy()]
+        return super().act(obs)
+
+
+def test_noisy_demos_record_the_planners_action_and_keep_its_command_in_sync():
+    env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="oracle", command_obs=True)
+    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
+    clean = record_episode(env, ScriptedPolicy(ENV), plan.seed, plan_options(plan))
+    policy = _Recording(ENV)
+    noisy = record_episode(env, policy, plan.seed, plan_options(plan), action_noise=0.3)
+    again = record_episode(env, _Recording(ENV), plan.seed, plan_options(plan), action_noise=0.3)
+    np.testing.assert_array_equal(noisy.actions, again.actions)  # the noise is drawn from the seed
+    n = min(len(clean.actions), len(noisy.actions))
+    assert not np.allclose(clean.observations["tcp_pos"][1:n], noisy.observations["tcp_pos"][1:n])
+    # the recorded action is the planner's (in the box, gripper as planned), and its mirror of the
+    # commanded target is the env's own after every perturbed step
+    assert np.all(np.abs(noisy.actions) <= 1.0) and np.all(noisy.actions[:, -1] == 1.0)
+    obs = noisy.observations
+    for i, mirror in enumerate(policy.mirrors[1:], start=1):
+        world = obs["tcp_pos"][i] + gripper_to_world(obs["tcp_yaw"][i]) @ obs["tcp_command"][i]
+        np.testing.assert_allclose(mirror, world, atol=1e-3)  # the gripper frame of the obs: yaw only
+    env.close()
+
+
 def test_bad_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="episodes.*got 0"):
         _settings(tmp_path, episodes=0)
@@ -147,6 +187,8 @@ def test_bad_settings_are_named(tmp_path):
         _settings(tmp_path, env_id="CartPole-v1")
     with pytest.raises(ValueError, match="unknown perception 'lidar'"):
         _settings(tmp_path, perception="lidar")
+    with pytest.raises(ValueError, match=r"action_noise.*\[0, 1\].*got -0.1"):
+        _settings(tmp_path, action_noise=-0.1)
     with pytest.raises(ValueError, match="bad dataset id 'no version'"):
         _settings(tmp_path, dataset_id="no version")
     with pytest.raises(ValueError, match="perception='oracle'.*--perception"):
