@@ -128,6 +128,8 @@ class OpenADBaseEnv(gymnasium.Env):
                              f"use one of {CONTROL_MODES[:2]}")
         if cfg.grasp_proposal and not self.has_grasp_primitive:
             raise ValueError("grasp_proposal=True is for OpenADGrasp-v0 only (a planned grasp in the observation)")
+        if cfg.proposal_near and not self.has_grasp_primitive:
+            raise ValueError("proposal_near=True is for OpenADGrasp-v0 only (the grasp proposal on a fine scale)")
         self.scene = Scene(self.scene_cfg)
         self.control = EndEffectorControl(cfg, self.scene_cfg)
         self.controller = self.control.controller

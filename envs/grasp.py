@@ -38,7 +38,8 @@ from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
-from openad_gym.envs.grasp_proposal import GraspProposal, proposal_space, propose_grasp, yaw_of
+from openad_gym.envs.grasp_proposal import (GraspProposal, near_entry, near_space, proposal_space, propose_grasp,
+                                           yaw_of)
 from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
@@ -90,8 +91,12 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self.proposal: GraspProposal | None = None  # planned on the current view when first observed
         self._start = "home"  # the reset option of the episode being reset
         self._tried: list[np.ndarray] = []  # world tool-centre positions of this episode's failed grasps
+        if self.cfg.proposal_near and not self.cfg.grasp_proposal:
+            raise ValueError("proposal_near=True adds the grasp proposal's offset on a fine scale; it needs "
+                             "grasp_proposal=True, got grasp_proposal=False")
         if self.cfg.grasp_proposal:
-            self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space()})
+            near = near_space() if self.cfg.proposal_near else {}
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space(), **near})
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)
@@ -156,7 +161,10 @@ class OpenADGraspEnv(OpenADBaseEnv):
             if obj_pos is None:
                 obj_pos, obj_mat = self.scene.object_frame()
             scene, p = self.scene, self._current_proposal(obj_pos, obj_mat)
-            obs.update(p.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat))
+            entries = p.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat)
+            if self.cfg.proposal_near:
+                entries.update(near_entry(entries["grasp_offset"], float(entries["grasp_plan"][0])))
+            obs.update(entries)
         return obs
 
     def _step_checked(self, a: np.ndarray):

@@ -12,6 +12,12 @@ could not see: the same cloud the region summary comes from. Two entries:
   under half a turn), the width of the part between the pads (/ the stroke), the mean goal
   score of what the pads will meet, and 1 if the plan is feasible (0: the best region point).
 
+With ``proposal_near=True`` a third entry, ``grasp_near`` (4,), gives the same offset and yaw on
+the scale a grasp is decided at: ``tanh(offset / NEAR_SCALE)`` and ``tanh(yaw to turn /
+NEAR_YAW)``. The raw offset spans tens of centimetres, so once normalised the few millimetres
+that separate "there" from "almost there" are a sliver of its range; here they span the whole
+range of tanh, so a network can draw the line where the planner triggers its grasp.
+
 The plan is made in the object frame whenever the view changes (reset, re-perception) and again
 after a failed grasp, away from the grasp centres already tried (``exclude``), so the policy is
 offered another grasp, as the scripted baseline's retry is. A policy may follow it, correct it or
@@ -34,6 +40,10 @@ PROPOSAL_YAWS = 8
 """Yaws the planner tries, evenly over half a turn about the tool's yaw at planning time."""
 RETRY_EXCLUSION = 0.02
 """m (horizontally) a new proposal keeps from the grasp centres already tried this episode."""
+NEAR_SCALE = 0.01
+"""m: ``grasp_near``'s offset entries are ``tanh(offset / NEAR_SCALE)``."""
+NEAR_YAW = 0.1
+"""rad: ``grasp_near``'s yaw entry is ``tanh(yaw to turn / NEAR_YAW)``."""
 
 
 def proposal_space() -> dict[str, spaces.Box]:
@@ -42,6 +52,18 @@ def proposal_space() -> dict[str, spaces.Box]:
         "grasp_offset": spaces.Box(-BIG, BIG, (3,), dtype=np.float32),
         "grasp_plan": spaces.Box(np.array([-1.0, 0.0, 0.0, 0.0], np.float32), np.ones(4, np.float32), dtype=np.float32),
     }
+
+
+def near_space() -> dict[str, spaces.Box]:
+    """The observation entry of ``proposal_near``."""
+    return {"grasp_near": spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)}
+
+
+def near_entry(offset: np.ndarray, turn: float) -> dict[str, np.ndarray]:
+    """``grasp_near`` from the proposal's offset (m, gripper frame) and the yaw to turn (in the
+    ``grasp_plan`` unit, pi/2 rad)."""
+    fine = np.tanh(np.append(np.asarray(offset, dtype=float) / NEAR_SCALE, turn * (np.pi / 2) / NEAR_YAW))
+    return {"grasp_near": fine.astype(np.float32)}
 
 
 def half_turn(angle: float) -> float:

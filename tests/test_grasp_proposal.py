@@ -105,3 +105,37 @@ def test_a_failed_grasp_moves_the_next_proposal_away():
 def test_grasp_proposal_is_for_grasp_only():
     with pytest.raises(ValueError, match="grasp_proposal=True is for OpenADGrasp-v0 only"):
         gym.make("OpenADTouch-v0", perception="oracle", grasp_proposal=True)
+
+
+def test_near_entry_is_the_offset_and_yaw_on_a_centimetre_scale():
+    from openad_gym.envs.grasp_proposal import NEAR_SCALE, NEAR_YAW, near_entry
+
+    near = near_entry(np.array([0.005, -0.3, 0.0]), turn=NEAR_YAW / (np.pi / 2))["grasp_near"]
+    np.testing.assert_allclose(near, [np.tanh(0.5), -1.0, 0.0, np.tanh(1.0)], atol=1e-6)
+    assert NEAR_SCALE == 0.01 and near.dtype == np.float32
+    # 5 mm and 3 cm off are 0.46 and 1.0 apart here, against 0.025 m in the raw offset
+    assert near_entry(np.array([0.03, 0.0, 0.0]), 0.0)["grasp_near"][0] - near[0] > 0.5
+
+
+def test_proposal_near_follows_the_proposal_in_the_env():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", proposal_near=True)
+    assert "grasp_near" in env.observation_space.spaces
+    obs, _ = env.reset(seed=0)
+    assert np.abs(obs["grasp_near"][:3]).max() > 0.99  # from home, centimetres away: saturated
+    for _ in range(25):  # steer straight at the proposal: the fine entries shrink to its last millimetres
+        expected = np.tanh(obs["grasp_offset"] / 0.01)
+        np.testing.assert_allclose(obs["grasp_near"][:3], expected, atol=1e-5)
+        assert obs in env.observation_space
+        move = env.unwrapped.scene.tcp_mat @ obs["grasp_offset"] / env.unwrapped.cfg.max_delta
+        obs, *_ = env.step(np.array([*np.clip(move, -1, 1), 0.0, -1.0], dtype=np.float32))
+    assert np.abs(obs["grasp_near"][:3]).max() < 0.9  # within about 1.5 cm: inside the fine range
+    env.close()
+
+
+def test_proposal_near_needs_the_proposal_and_the_grasp_env():
+    with pytest.raises(ValueError, match="proposal_near=True.*needs grasp_proposal=True"):
+        gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=False, proposal_near=True)
+    with pytest.raises(ValueError, match="proposal_near=True is for OpenADGrasp-v0 only"):
+        gym.make("OpenADTouch-v0", perception="oracle", proposal_near=True)
+    with pytest.raises(ValueError, match="proposal_near must be True or False, got 'yes'"):
+        gym.make("OpenADGrasp-v0", perception="oracle", proposal_near="yes")
