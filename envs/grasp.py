@@ -163,7 +163,8 @@ class OpenADGraspEnv(OpenADBaseEnv):
             scene, p = self.scene, self._current_proposal(obj_pos, obj_mat)
             entries = p.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat)
             if self.cfg.proposal_near:
-                entries.update(near_entry(entries["grasp_offset"], float(entries["grasp_plan"][0])))
+                entries.update(near_entry(p.world_centre(obj_pos, obj_mat), self.control.target,
+                                          float(entries["grasp_plan"][0])))
             obs.update(entries)
         return obs
 

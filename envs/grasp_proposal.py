@@ -12,11 +12,13 @@ could not see: the same cloud the region summary comes from. Two entries:
   under half a turn), the width of the part between the pads (/ the stroke), the mean goal
   score of what the pads will meet, and 1 if the plan is feasible (0: the best region point).
 
-With ``proposal_near=True`` a third entry, ``grasp_near`` (4,), gives the same offset and yaw on
-the scale a grasp is decided at: ``tanh(offset / NEAR_SCALE)`` and ``tanh(yaw to turn /
-NEAR_YAW)``. The raw offset spans tens of centimetres, so once normalised the few millimetres
-that separate "there" from "almost there" are a sliver of its range; here they span the whole
-range of tanh, so a network can draw the line where the planner triggers its grasp.
+With ``proposal_near=True`` a third entry, ``grasp_near`` (4,), says how far the controller's
+commanded target is from the proposed grasp, in the world axes an action moves that target along,
+on the scale a grasp is decided at: ``tanh((proposal - command) / NEAR_SCALE)`` and ``tanh(yaw to
+turn / NEAR_YAW)``. The raw offset is in the gripper frame and spans tens of centimetres: a
+network would have to rotate it by the tool's yaw and, once it is normalised, resolve the few
+millimetres that separate "there" from "almost there" in a sliver of its range; here those
+millimetres span the whole range of tanh, in the action's own axes.
 
 The plan is made in the object frame whenever the view changes (reset, re-perception) and again
 after a failed grasp, away from the grasp centres already tried (``exclude``), so the policy is
@@ -41,7 +43,7 @@ PROPOSAL_YAWS = 8
 RETRY_EXCLUSION = 0.02
 """m (horizontally) a new proposal keeps from the grasp centres already tried this episode."""
 NEAR_SCALE = 0.01
-"""m: ``grasp_near``'s offset entries are ``tanh(offset / NEAR_SCALE)``."""
+"""m: ``grasp_near``'s offset entries are ``tanh((proposal - commanded target) / NEAR_SCALE)``, world axes."""
 NEAR_YAW = 0.1
 """rad: ``grasp_near``'s yaw entry is ``tanh(yaw to turn / NEAR_YAW)``."""
 
@@ -59,10 +61,11 @@ def near_space() -> dict[str, spaces.Box]:
     return {"grasp_near": spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)}
 
 
-def near_entry(offset: np.ndarray, turn: float) -> dict[str, np.ndarray]:
-    """``grasp_near`` from the proposal's offset (m, gripper frame) and the yaw to turn (in the
-    ``grasp_plan`` unit, pi/2 rad)."""
-    fine = np.tanh(np.append(np.asarray(offset, dtype=float) / NEAR_SCALE, turn * (np.pi / 2) / NEAR_YAW))
+def near_entry(proposal: np.ndarray, command: np.ndarray, turn: float) -> dict[str, np.ndarray]:
+    """``grasp_near`` from the proposed tool-centre position and the commanded target (world, m)
+    and the yaw to turn (in the ``grasp_plan`` unit, pi/2 rad)."""
+    gap = (np.asarray(proposal, dtype=float) - np.asarray(command, dtype=float)) / NEAR_SCALE
+    fine = np.tanh(np.append(gap, turn * (np.pi / 2) / NEAR_YAW))
     return {"grasp_near": fine.astype(np.float32)}
 
 
@@ -86,10 +89,14 @@ class GraspProposal:
     score: float        # mean goal score of what the pads meet
     feasible: bool
 
+    def world_centre(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
+        """The proposed tool-centre position in the world."""
+        return np.asarray(obj_pos, dtype=float) + np.asarray(obj_mat, dtype=float) @ self.centre
+
     def entries(self, tcp_pos: np.ndarray, tcp_mat: np.ndarray, tcp_yaw: float, obj_pos: np.ndarray,
                 obj_mat: np.ndarray) -> dict[str, np.ndarray]:
         """The observation entries for the tool at ``tcp_pos``/``tcp_mat`` and the object's pose."""
-        centre = obj_pos + obj_mat @ self.centre
+        centre = self.world_centre(obj_pos, obj_mat)
         offset = np.clip(tcp_mat.T @ (centre - tcp_pos), -BIG, BIG).astype(np.float32)
         turn = half_turn(yaw_of(obj_mat) + self.yaw - tcp_yaw) / (np.pi / 2)
         plan = np.array([turn, min(self.width / MAX_OPENING, 1.0), min(max(self.score, 0.0), 1.0),

@@ -107,28 +107,33 @@ def test_grasp_proposal_is_for_grasp_only():
         gym.make("OpenADTouch-v0", perception="oracle", grasp_proposal=True)
 
 
-def test_near_entry_is_the_offset_and_yaw_on_a_centimetre_scale():
+def test_near_entry_is_the_gap_to_the_command_and_the_yaw_on_a_centimetre_scale():
     from openad_gym.envs.grasp_proposal import NEAR_SCALE, NEAR_YAW, near_entry
 
-    near = near_entry(np.array([0.005, -0.3, 0.0]), turn=NEAR_YAW / (np.pi / 2))["grasp_near"]
+    proposal, command = np.array([0.6, 0.1, 0.3]), np.array([0.595, 0.4, 0.3])
+    near = near_entry(proposal, command, turn=NEAR_YAW / (np.pi / 2))["grasp_near"]
     np.testing.assert_allclose(near, [np.tanh(0.5), -1.0, 0.0, np.tanh(1.0)], atol=1e-6)
     assert NEAR_SCALE == 0.01 and near.dtype == np.float32
-    # 5 mm and 3 cm off are 0.46 and 1.0 apart here, against 0.025 m in the raw offset
-    assert near_entry(np.array([0.03, 0.0, 0.0]), 0.0)["grasp_near"][0] - near[0] > 0.5
+    # 5 mm and 3 cm off are 0.46 apart here, against 0.025 m in the raw offset
+    far = near_entry(proposal, command - np.array([0.025, 0.0, 0.0]), 0.0)["grasp_near"]
+    assert far[0] - near[0] > 0.5
 
 
 def test_proposal_near_follows_the_proposal_in_the_env():
     env = gym.make("OpenADGrasp-v0", perception="oracle", proposal_near=True)
+    base = env.unwrapped
     assert "grasp_near" in env.observation_space.spaces
     obs, _ = env.reset(seed=0)
     assert np.abs(obs["grasp_near"][:3]).max() > 0.99  # from home, centimetres away: saturated
-    for _ in range(25):  # steer straight at the proposal: the fine entries shrink to its last millimetres
-        expected = np.tanh(obs["grasp_offset"] / 0.01)
-        np.testing.assert_allclose(obs["grasp_near"][:3], expected, atol=1e-5)
+    for _ in range(25):  # steer the commanded target at the proposal along grasp_near's (world) axes
+        pos, mat = base.object_pose()
+        gap = base.proposal.world_centre(pos, mat) - base.control.target
+        np.testing.assert_allclose(obs["grasp_near"][:3], np.tanh(gap / 0.01), atol=1e-5)
         assert obs in env.observation_space
-        move = env.unwrapped.scene.tcp_mat @ obs["grasp_offset"] / env.unwrapped.cfg.max_delta
+        move = np.arctanh(np.clip(obs["grasp_near"][:3], -0.999, 0.999)) * 0.01 / base.cfg.max_delta
         obs, *_ = env.step(np.array([*np.clip(move, -1, 1), 0.0, -1.0], dtype=np.float32))
-    assert np.abs(obs["grasp_near"][:3]).max() < 0.9  # within about 1.5 cm: inside the fine range
+    assert np.abs(obs["grasp_near"][:3]).max() < 0.5  # the command within about 5 mm of the proposal
+    assert np.linalg.norm(obs["grasp_offset"]) < 0.012  # and the tool close behind it
     env.close()
 
 
