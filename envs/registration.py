@@ -33,8 +33,10 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     TOUCH_ID: {},
     # the grasp primitive (envs/config.py: GRASP_PRIMITIVE), the planned grasp in the obs (envs/grasp_proposal.py)
-    # and the controller's commanded target in the obs (command_obs: tcp_command)
-    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True, "command_obs": True},
+    # the controller's commanded target in the obs (command_obs: tcp_command) and the gap from it to the
+    # proposal on a centimetre scale (proposal_near: grasp_near)
+    GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True, "command_obs": True,
+               "proposal_near": True},
 }
 """Per-id defaults that differ from ``EnvConfig``'s: what ``gymnasium.make(id)`` adds under the
 caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos")`` still

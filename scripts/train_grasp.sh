@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The shipped OpenADGrasp-v0 policy from nothing, in step budgets (no wall-clock cap):
-#   1. 2 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal
-#      and the commanded target in the observation and the shipped detector (episodes planned from
-#      seeds 10000 and 11200, off the evaluation seeds; the successful ones are kept) as two Minari
-#      datasets (about 14 min each on one core; run them on two cores at once if you like);
+#   1. 2 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal,
+#      the commanded target and the gap from it to the proposal (proposal_near) in the observation
+#      and the shipped detector (episodes planned from seeds 10000 and 11200, off the evaluation
+#      seeds; the successful ones are kept) as two Minari datasets, collected on the two cores at
+#      once (about 21 min);
 #   2. behaviour cloning of both into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO
-#      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 3.5 min).
-# Usage: bash scripts/train_grasp.sh [POLICY_FOLDER]   (default runs/grasp/bc; the dataset goes to
+#      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 8 min).
+# Usage: bash scripts/train_grasp.sh [POLICY_FOLDER]   (default runs/grasp/bc; the datasets go to
 # $MINARI_DATASETS_PATH or runs/minari). PPO fine-tuning from it is one more command (not shipped:
 # it did not improve on the clone, assets/policies/OpenADGrasp-v0/card.md):
 #   openad-gym train --env OpenADGrasp-v0 --resume POLICY_FOLDER --freeze-normalization --timesteps 300000 --out RUN
@@ -15,10 +16,14 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 out=${1:-runs/grasp/bc}
 G=.venv/bin/openad-gym
-kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true}'
+kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true, "proposal_near": true}'
 $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 10000 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-command1200s-v0 --overwrite --no-progress
+    --dataset-id openad/grasp-nearw1200-v0 --overwrite --no-progress &
+first=$!
 $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 11200 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-command1200s-b-v0 --overwrite --no-progress
-$G demos bc --dataset openad/grasp-command1200s-v0 openad/grasp-command1200s-b-v0 --out "$out" --steps 40000 \
+    --dataset-id openad/grasp-nearw1200-b-v0 --overwrite --no-progress &
+second=$!
+wait "$first"
+wait "$second"
+$G demos bc --dataset openad/grasp-nearw1200-v0 openad/grasp-nearw1200-b-v0 --out "$out" --steps 40000 \
     --seed 0 --overwrite --no-progress

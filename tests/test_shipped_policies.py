@@ -61,7 +61,7 @@ def test_grasp_defaults_to_the_primitive_and_the_proposal_whichever_way_it_is_ma
     from openad_gym.envs.grasp import OpenADGraspEnv
 
     assert ENV_DEFAULTS == {TOUCH_ID: {}, GRASP_ID: {"control_mode": GRASP_PRIMITIVE, "grasp_proposal": True,
-                                                     "command_obs": True}}
+                                                     "command_obs": True, "proposal_near": True}}
     assert gym.spec(GRASP_ID).kwargs == ENV_DEFAULTS[GRASP_ID]
     made = gym.make(GRASP_ID, perception="oracle", num_points=128)
     direct = OpenADGraspEnv(perception="oracle", num_points=128)
