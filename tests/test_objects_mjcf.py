@@ -71,9 +71,10 @@ def _drop_sphere(obj, radius: float = 0.009) -> tuple[mujoco.MjModel, mujoco.MjD
     spec = standalone_spec(obj)
     ball = spec.worldbody.add_body(name="ball", pos=[contain.pos[0], contain.pos[1], hi[2] + 0.01])
     ball.add_freejoint()
-    # A stiff contact (time constant 5 ms) keeps a fast ball from tunnelling through a thin floor.
+    # A stiff contact (time constant 5 ms) keeps a fast ball from tunnelling through a thin floor;
+    # the ball's priority makes its contact parameters the pair's (MuJoCo 4 has no solmix).
     ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], density=1000.0, condim=4,
-                  solref=[0.005, 1.0], solmix=100.0)
+                  solref=[0.005, 1.0], priority=1)
     model = spec.compile()
     return model, mujoco.MjData(model), model.body("ball").id, np.asarray(contain.pos)
 
