@@ -453,7 +453,8 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        action_noise=args.action_noise, overwrite=args.overwrite, data_format=args.data_format, progress_bar=not args.no_progress,
+        action_noise=args.action_noise, overwrite=args.overwrite, data_format=args.data_format,
+        progress_bar=not args.no_progress,
     ))
     if result.interrupted:
         return 130
