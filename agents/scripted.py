@@ -110,6 +110,12 @@ def pick_target(obs: dict[str, np.ndarray]) -> np.ndarray:
     return cand[np.argmin(np.linalg.norm(cand - centroid, axis=1))]
 
 
+def table_centre(env: gym.Env) -> np.ndarray:
+    """The origin of the observation's world frame (the table centre), zeros where the env has none."""
+    builder = getattr(env.unwrapped, "obs_builder", None)
+    return np.asarray(getattr(builder, "table_centre", np.zeros(3)), dtype=float)
+
+
 def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
     """The env's perceived cloud in the observation's world frame (table-centred), its goal
     scores, its normals and the table height there; ``None`` when the env exposes no cloud
@@ -119,7 +125,7 @@ def perceived_cloud(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, f
     if view is None or not hasattr(u, "object_pose"):
         return None
     pos, mat = u.object_pose()
-    origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+    origin = table_centre(env)
     if len(np.unique(np.asarray(view.points).round(3), axis=0)) < 12:
         return None
     world = object_to_world(np.asarray(view.points), pos, mat) - origin
@@ -134,7 +140,7 @@ def camera_position(env: gym.Env) -> np.ndarray | None:
     cam = getattr(getattr(u, "scene_cfg", None), "camera_pos", None)
     if cam is None:
         return None
-    origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
+    origin = table_centre(env)
     return np.asarray(cam, dtype=float) - origin
 
 
@@ -238,8 +244,7 @@ class ScriptedPolicy:
 
     def _plan_side(self, points: np.ndarray, scores: np.ndarray, table_z: float) -> GraspPlan:
         """A horizontal grasp on the cloud (the robot base is the world origin)."""
-        origin = np.asarray(getattr(getattr(self._env.unwrapped, "obs_builder", None), "table_centre", np.zeros(3)),
-                            dtype=float)
+        origin = table_centre(self._env)
         plan = plan_side_grasp(points, scores, table_z, -origin[:2])
         if self._tried:  # a retry: another height or approach than the grasps already tried
             tried = np.asarray(self._tried)
@@ -345,8 +350,7 @@ class ScriptedPolicy:
         c = self.cfg
         from openad_gym.envs.control import SIDE_HOME_TCP
 
-        origin = np.asarray(getattr(getattr(self._env.unwrapped, "obs_builder", None), "table_centre", np.zeros(3)),
-                            dtype=float)
+        origin = table_centre(self._env)
         standoff = target - c.side_standoff * self._side_dir
         if self.phase == "approach":  # auto starts top-down: first over to SIDE_HOME_TCP (high up), turn there
             if self.approach_mode == "auto" and not self._is_horizontal():
@@ -408,12 +412,9 @@ class ScriptedPolicy:
     def sync_command(self) -> None:
         """Mirror the env's commanded target again (after an action other than ours was executed,
         e.g. a perturbed one while collecting demonstrations)."""
-        u = self._env.unwrapped if self._env is not None else None
-        control = getattr(u, "control", None)
-        if control is None:
-            return
-        origin = np.asarray(getattr(getattr(u, "obs_builder", None), "table_centre", np.zeros(3)), dtype=float)
-        self._command = np.asarray(control.target, dtype=float) - origin
+        control = getattr(self._env.unwrapped, "control", None) if self._env is not None else None
+        if control is not None:
+            self._command = np.asarray(control.target, dtype=float) - table_centre(self._env)
 
     # Action -------------------------------------------------------------------------------------
     def _action(self, goal: np.ndarray, tcp: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
