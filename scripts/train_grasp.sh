@@ -3,7 +3,8 @@
 #   1. 2 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal,
 #      the commanded target and the gap from it to the proposal (proposal_near) in the observation
 #      and the shipped detector (episodes planned from seeds 10000 and 11200, off the evaluation
-#      seeds; the successful ones are kept) as two Minari datasets, collected on the two cores at
+#      seeds; the successful ones are kept) as two Minari datasets (v1: the planner since its
+#      narrowest-part, 6 mm-deep rim grasps), collected on the two cores at
 #      once (about 21 min);
 #   2. behaviour cloning of both into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO
 #      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 8 min).
@@ -18,12 +19,12 @@ out=${1:-runs/grasp/bc}
 G=.venv/bin/openad-gym
 kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true, "proposal_near": true}'
 $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 10000 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-nearw1200-v0 --overwrite --no-progress &
+    --dataset-id openad/grasp-nearw1200-v1 --overwrite --no-progress &
 first=$!
 $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 11200 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-nearw1200-b-v0 --overwrite --no-progress &
+    --dataset-id openad/grasp-nearw1200-b-v1 --overwrite --no-progress &
 second=$!
 wait "$first"
 wait "$second"
-$G demos bc --dataset openad/grasp-nearw1200-v0 openad/grasp-nearw1200-b-v0 --out "$out" --steps 40000 \
+$G demos bc --dataset openad/grasp-nearw1200-v1 openad/grasp-nearw1200-b-v1 --out "$out" --steps 40000 \
     --seed 0 --overwrite --no-progress

@@ -63,9 +63,12 @@ def _candidates(points: np.ndarray, scores: np.ndarray, limit: int, rng: np.rand
     return points[region]
 
 
-GRASP_DEPTHS = (0.012, 0.024)
-"""How far (m) below the top of the part at a candidate centre the top-down tool centre may go
-(adding 8 and 18 mm: oracle 79% -> 75.5%, 200 episodes)."""
+GRASP_DEPTHS = (0.006, 0.012, 0.024)
+"""How far (m) below the top of the part at a candidate centre the top-down tool centre may go.
+The shallowest keeps the pads on a thin rim: a container lifted by its rim tilts in the pads, and
+a pad reaching far below the rim band loses its last contact in it (scripted planner, oracle,
+200 validation episodes from seed 5000, with the narrowest-part preference of :func:`plan_grasp`:
+(0.012, 0.024) 75.0%, adding 8 mm 76.0%, adding 6 mm 77.5%, adding 8 and 18 mm 77.0%)."""
 
 
 def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaw: float,
@@ -141,8 +144,9 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
                 plan = evaluate_grasp(points, scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
                 if not plan.feasible:
                     continue
-                # region contacts first, then a snug part (less sliding when closing), then height
-                key = (plan.region_score, -abs(plan.width - 0.03), z)
+                # region contacts first, then the narrowest part (a wall pinched across, not a
+                # span; validation oracle 73.5% -> 75.0% against preferring 3 cm), then height
+                key = (plan.region_score, -plan.width, z)
                 if key > best_key:
                     best, best_key = plan, key
     if best is None:  # nothing feasible: go for the best region point itself
