@@ -22,7 +22,9 @@ seed, :data:`DEMO_SEED`, keeps demonstrations off the evaluation seeds this proj
 reset seed whenever the two plans draw the same goal and category there (59 of the 200 training
 word episodes from seed 1000 were, for a 1,200-episode dataset from seed 0).
 
-Only successful episodes are kept unless ``keep_all``. The dataset is written to a hidden
+Only successful episodes are kept unless ``keep_all``, or unless an ``executor`` acts (DAgger:
+a learned policy's actions are executed and the planner's action for each of its states is
+recorded; every episode is kept, since the learner's failures are the states it needs labels for). The dataset is written to a hidden
 temporary folder beside its final place and moved there at the end: an interrupted or failed
 collection leaves no dataset (and an existing one, with ``overwrite``, is left as it was).
 Nothing here opens a network connection (no Minari remote).
@@ -131,6 +133,7 @@ class CollectSettings:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     keep_all: bool = False         # keep failed episodes too (their metadata says success=False)
     action_noise: float = 0.0      # std of the noise on the executed motion (recorded: the planner's action)
+    executor: str | None = None    # a policy folder (or "default") whose actions are executed (DAgger)
     overwrite: bool = False
     data_format: str = "arrow"
     progress_bar: bool = True
@@ -149,6 +152,14 @@ class CollectSettings:
         if not isinstance(self.action_noise, (int, float)) or not 0.0 <= self.action_noise <= 1.0:
             raise ValueError(f"action_noise (--action-noise) must be a number in [0, 1] (action units), "
                              f"got {self.action_noise!r}")
+        if self.executor is not None:
+            if not isinstance(self.executor, (str, Path)) or str(self.executor) in ("scripted", "random", ""):
+                raise ValueError(f"executor (--executor) must be a trained policy folder or default, "
+                                 f"got {self.executor!r}")
+            if self.action_noise:
+                raise ValueError(f"--executor {self.executor} executes the learner's own actions; "
+                                 f"--action-noise {self.action_noise} would perturb the planner's, which are "
+                                 f"not executed: give one of the two")
         if self.perception not in PERCEPTIONS:
             raise ValueError(f"unknown perception {self.perception!r} (--perception); use one of "
                              f"{', '.join(PERCEPTIONS)}")
@@ -219,25 +230,33 @@ def perturb(action: np.ndarray, noise: float, rng: np.random.Generator) -> np.nd
 
 
 def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any],
-                   action_noise: float = 0.0) -> _Episode:
+                   action_noise: float = 0.0, executor: Any = None) -> _Episode:
     """Reset ``env`` with ``seed`` / ``options`` and run ``policy`` to the episode's end.
 
     With ``action_noise`` > 0 the env executes a perturbed action (:func:`perturb`, noise drawn
     from ``seed``) while the policy's own action is what is recorded, so the demonstrations show
-    how the planner corrects a drift (DART, Laskey et al. 2017); a policy with ``sync_command``
-    re-reads the env's commanded target after each perturbed step.
+    how the planner corrects a drift (DART, Laskey et al. 2017). With an ``executor`` (a policy
+    of the evaluator's protocol, e.g. a clone) the env executes the executor's action and the
+    policy's action for the same observation is recorded: the expert labels the learner's own
+    states (DAgger, Ross et al. 2011). Either way a policy with ``follow`` is told what was
+    executed instead of its action (:meth:`ScriptedPolicy.follow`).
     """
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(env, obs, info)
+    if executor is not None:
+        executor.reset(env, obs, info)
     rng = np.random.default_rng(seed)
     observations, actions, rewards, terms, truncs = [obs], [], [], [], []
     successes = [bool(info.get("is_success", False))]
     while True:
         action = np.asarray(policy.act(obs))
-        executed = perturb(action, action_noise, rng) if action_noise > 0 else action
+        if executor is not None:
+            executed = np.asarray(executor.act(obs), dtype=np.float32)
+        else:
+            executed = perturb(action, action_noise, rng) if action_noise > 0 else action
         obs, reward, terminated, truncated, info = env.step(executed)
-        if action_noise > 0 and hasattr(policy, "sync_command"):
-            policy.sync_command()
+        if executed is not action and hasattr(policy, "follow"):
+            policy.follow(executed, action, info)
         observations.append(obs)
         actions.append(action)
         rewards.append(float(reward))
@@ -312,6 +331,12 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                 from openad_gym.agents.scripted import ScriptedPolicy
 
                 policy = ScriptedPolicy(s.env_id)
+            executor = None
+            if s.executor is not None:  # DAgger: the learner acts, the planner labels (every episode kept)
+                from openad_gym.agents.policies import make_policy
+
+                executor = make_policy(str(s.executor), env, s.env_id, s.seed)
+            keep_all = s.keep_all or executor is not None
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env),
                                   env_unreachable(env))
             with atomic_dir(final) as tmp:
@@ -321,23 +346,25 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                 storage.update_metadata({
                     "dataset_id": dataset_id, "minari_version": minari.__version__,
                     "algorithm_name": ALGORITHM_NAME, "author": {"openad-gym"},
-                    "description": (f"{'All' if s.keep_all else 'Successful'} episodes of the scripted planner "
+                    "description": (f"{'All' if keep_all else 'Successful'} episodes of the scripted planner "
                                     f"({getattr(policy, 'name', 'policy')}) on {s.env_id} with {s.perception} "
                                     f"perception, goals {s.goals!r}, episodes planned from seed {s.seed}"
                                     + (f", executed actions perturbed by noise of std {s.action_noise}"
-                                       if s.action_noise else "") + " "
-                                    f"(openad-gym demos collect)"),
+                                       if s.action_noise else "")
+                                    + (f", the actions executed by the policy {s.executor} and the planner's "
+                                       f"action for each of its states recorded (DAgger)" if executor else "")
+                                    + " (openad-gym demos collect)"),
                     "requirements": _requirements(),
                 })
                 bar = tqdm(plans, desc=f"demos {s.env_id} / {s.perception}", disable=not s.progress_bar)
                 for plan in bar:
                     options = plan_options(plan)
                     errors_before = env.errors
-                    ep = record_episode(env, policy, plan.seed, options, s.action_noise)
+                    ep = record_episode(env, policy, plan.seed, options, s.action_noise, executor)
                     tried += 1
                     success = bool(ep.successes.any())
                     successes += success
-                    if success or s.keep_all:
+                    if success or keep_all:
                         storage.update_episodes([EpisodeBuffer(
                             seed=plan.seed, options=options, observations=ep.observations, actions=ep.actions,
                             rewards=ep.rewards, terminations=ep.terminations, truncations=ep.truncations,
@@ -357,9 +384,10 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                                      f"nothing written (collect more --episodes, or keep failures with --all)")
                 storage.update_metadata({"openad_gym": {
                     "env_id": s.env_id, "env_kwargs": kwargs, "perception": s.perception, "goals": s.goals,
-                    "seed": s.seed, "action_noise": s.action_noise, "episodes_tried": tried, "episodes_kept": kept,
-                    "successes": successes,
-                    "success_rate": successes / tried, "keep_all": s.keep_all,
+                    "seed": s.seed, "action_noise": s.action_noise,
+                    "executor": str(s.executor) if s.executor is not None else None,
+                    "episodes_tried": tried, "episodes_kept": kept, "successes": successes,
+                    "success_rate": successes / tried, "keep_all": keep_all,
                     "wall_s": time.time() - start,
                 }})
             _ensure_namespaces(root, dataset_id)
@@ -433,6 +461,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--action-noise", type=float, default=0.0,
                    help="std (action units) of noise on the executed motion; the planner's own action is "
                         "recorded (DART); default 0")
+    c.add_argument("--executor", default=None,
+                   help="policy folder (or default) whose actions the env executes while the planner's action "
+                        "for each state is recorded (DAgger); every episode is kept")
     c.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     c.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
     c.add_argument("--data-format", default="arrow", choices=DATA_FORMATS)
@@ -453,7 +484,7 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        action_noise=args.action_noise, overwrite=args.overwrite, data_format=args.data_format,
+        action_noise=args.action_noise, executor=args.executor, overwrite=args.overwrite, data_format=args.data_format,
         progress_bar=not args.no_progress,
     ))
     if result.interrupted:

@@ -180,6 +180,36 @@ def test_noisy_demos_record_the_planners_action_and_keep_its_command_in_sync():
     env.close()
 
 
+class _Learner:
+    """A stand-in learner for DAgger: moves the tool along +x and triggers one grasp at step 3."""
+
+    name = "learner"
+
+    def reset(self, env, obs, info):
+        self.t = 0
+
+    def act(self, obs):
+        self.t += 1
+        return np.array([0.5, 0.0, 0.0, 0.0, 1.0 if self.t == 3 else -1.0], dtype=np.float32)
+
+
+def test_dagger_records_the_planners_labels_on_the_learners_states_and_tracks_its_grasps():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", max_episode_steps=12)
+    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
+    planner = _Recording("OpenADGrasp-v0")
+    ep = record_episode(env, planner, plan.seed, plan_options(plan), executor=_Learner())
+    obs = ep.observations
+    # the env went where the learner sent it (+x), the recorded actions are the planner's own
+    assert obs["tcp_pos"][-1][0] - obs["tcp_pos"][0][0] > 0.01
+    assert not np.allclose(ep.actions[:, 0], 0.5) and np.all(ep.actions[:, -1] <= 0.0)
+    # the learner's grasp (step 3) failed: the planner counts it as tried and plans away from it
+    assert env.unwrapped._attempts == 1 and planner._attempts == 2 and len(planner._tried) == 1
+    for i, mirror in enumerate(planner.mirrors[1:], start=1):  # its command mirror stays the env's
+        world = obs["tcp_pos"][i] + gripper_to_world(obs["tcp_yaw"][i]) @ obs["tcp_command"][i]
+        np.testing.assert_allclose(mirror, world, atol=1e-3)
+    env.close()
+
+
 def test_bad_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="episodes.*got 0"):
         _settings(tmp_path, episodes=0)
@@ -189,6 +219,10 @@ def test_bad_settings_are_named(tmp_path):
         _settings(tmp_path, perception="lidar")
     with pytest.raises(ValueError, match=r"action_noise.*\[0, 1\].*got -0.1"):
         _settings(tmp_path, action_noise=-0.1)
+    with pytest.raises(ValueError, match="executor.*trained policy folder or default, got 'scripted'"):
+        _settings(tmp_path, executor="scripted")
+    with pytest.raises(ValueError, match="--executor runs/clone.*--action-noise 0.2.*one of the two"):
+        _settings(tmp_path, executor="runs/clone", action_noise=0.2)
     with pytest.raises(ValueError, match="bad dataset id 'no version'"):
         _settings(tmp_path, dataset_id="no version")
     with pytest.raises(ValueError, match="perception='oracle'.*--perception"):
