@@ -38,8 +38,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from openad_gym.control.grasp_planner import (GraspPlan, complete_by_symmetry, fit_circle, plan_grasp, plan_side_grasp,
-                                            plan_touch)
+from openad_gym.control.grasp_planner import (GRASP_DEPTHS, GraspPlan, complete_by_symmetry, fit_circle, plan_grasp,
+                                            plan_side_grasp, plan_touch)
 from openad_gym.envs.config import GRASP_PRIMITIVE
 from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
 
@@ -61,6 +61,8 @@ class ScriptedConfig:
     release_steps: int = 8          # Grasp: steps to open and rise after a failed lift
     max_attempts: int = 3           # Grasp: grasps tried per episode
     retry_exclusion: float = 0.02   # Grasp: a new grasp centre keeps this far (m) from tried ones
+    grasp_depths: tuple[float, ...] = GRASP_DEPTHS  # Grasp: top-down heights tried below a part's top (m)
+    snug_width: float | None = None  # Grasp: rank the narrowest part first (None) or the one nearest this width
     reach_tol: float = 0.008        # a waypoint counts as reached within this distance
     yaw_tol: float = 0.08           # rad
     phase_timeout: int = 50         # give up waiting for a waypoint after this many steps
@@ -219,7 +221,8 @@ class ScriptedPolicy:
         top = side = None
         if self.approach_mode != "side":
             top = plan_grasp(points, scores, table_z, yaws, n_seen=n_seen, exclude=self._tried,
-                             exclusion=self.cfg.retry_exclusion)
+                             exclusion=self.cfg.retry_exclusion, depths=self.cfg.grasp_depths,
+                             snug_width=self.cfg.snug_width)
         plan = top
         if self.approach_mode != "top":
             side = self._plan_side(points, scores, table_z)

@@ -110,3 +110,31 @@ def test_side_grasp_of_a_body_wider_than_the_stroke_is_infeasible():
     scores = np.concatenate([np.ones(len(pts)), np.zeros(len(handle))])
     assert evaluate_side_grasp(pts, np.ones(len(pts)), 0.07, 0.0).feasible
     assert not evaluate_side_grasp(cloud, scores, 0.07, 0.0).feasible
+
+
+def ring_cloud(radius=0.05, wall=0.004, height=0.10, n=6000, seed=0):
+    """Points on a thin-walled open cylinder (a rim's container) standing on z = 0."""
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0, 2 * np.pi, n)
+    r = np.where(rng.random(n) < 0.5, radius, radius - wall)
+    z = rng.uniform(0, height, n)
+    top = rng.random(n) < 0.1  # the rim's top face
+    r[top] = rng.uniform(radius - wall, radius, top.sum())
+    z[top] = height
+    return np.column_stack([r * np.cos(a), r * np.sin(a), z])
+
+
+def test_a_rim_is_pinched_across_its_wall_high_on_it_unless_a_snug_width_is_asked_for():
+    pts = ring_cloud()
+    scores = (pts[:, 2] > 0.07).astype(float)  # the top 3 cm: the rim
+    yaws = np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False)
+    plan = plan_grasp(pts, scores, table_z=0.0, yaws=yaws)
+    assert plan.feasible and plan.region_score == 1.0
+    assert plan.width < 0.01                                   # the wall between the pads, not a span
+    radial = plan.centre[:2] / np.linalg.norm(plan.centre[:2])
+    assert abs(closing_axis(plan.yaw)[:2] @ radial) > 0.9      # closing across the wall
+    assert abs(plan.centre[2] - (0.10 - 0.006)) < 0.002        # the shallowest height: pads on the rim
+    deep = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, depths=(0.024,))
+    assert abs(deep.centre[2] - (0.10 - 0.024)) < 0.002
+    snug = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, snug_width=0.03)
+    assert snug.feasible and abs(snug.width - 0.03) < abs(plan.width - 0.03)

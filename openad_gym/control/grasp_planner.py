@@ -68,7 +68,8 @@ GRASP_DEPTHS = (0.006, 0.012, 0.024)
 The shallowest keeps the pads on a thin rim: a container lifted by its rim tilts in the pads, and
 a pad reaching far below the rim band loses its last contact in it (scripted planner, oracle,
 200 validation episodes from seed 5000, with the narrowest-part preference of :func:`plan_grasp`:
-(0.012, 0.024) 75.0%, adding 8 mm 76.0%, adding 6 mm 77.5%, adding 8 and 18 mm 77.0%)."""
+(0.012, 0.024) 75.0%, adding 8 mm 76.0%, adding 6 mm 77.5%, adding 8 and 18 mm 77.0%; detector
+65.0% -> 67.5%; ``bench/bench_planner_variants.py``, ``bench/results/planner_variants.jsonl``)."""
 
 
 def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaw: float,
@@ -119,12 +120,15 @@ def complete_by_symmetry(points: np.ndarray, scores: np.ndarray, centre: np.ndar
 def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.ndarray,
                max_candidates: int = 48, seed: int = 0, n_seen: int | None = None,
                geom: GripperGeometry = GripperGeometry(), exclude: list[np.ndarray] | None = None,
-               exclusion: float = 0.02) -> GraspPlan:
+               exclusion: float = 0.02, depths: tuple[float, ...] = GRASP_DEPTHS,
+               snug_width: float | None = None) -> GraspPlan:
     """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``.
 
     Grasp centres are drawn from the first ``n_seen`` points (the ones the camera saw; the rest,
     e.g. a mirrored back, only count as obstacles and as part width). Centres within
     ``exclusion`` (m, horizontally) of a point of ``exclude`` (grasps already tried) are skipped.
+    Heights: ``depths`` below the part's top. Ranking: region contacts first, then the narrowest
+    part (``snug_width=None``) or the part nearest ``snug_width`` m wide, then the highest grasp.
     """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
@@ -138,7 +142,7 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
             continue
         column = np.linalg.norm(points[:, :2] - c[:2], axis=1) < 0.015
         top = float(points[column, 2].max()) if column.any() else float(c[2])
-        for depth in GRASP_DEPTHS:
+        for depth in depths:
             z = max(top - depth, table_z + geom.pad_half_height + geom.table_gap)
             for yaw in yaws:
                 plan = evaluate_grasp(points, scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
@@ -146,7 +150,8 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
                     continue
                 # region contacts first, then the narrowest part (a wall pinched across, not a
                 # span; validation oracle 73.5% -> 75.0% against preferring 3 cm), then height
-                key = (plan.region_score, -plan.width, z)
+                snug = -plan.width if snug_width is None else -abs(plan.width - snug_width)
+                key = (plan.region_score, snug, z)
                 if key > best_key:
                     best, best_key = plan, key
     if best is None:  # nothing feasible: go for the best region point itself
