@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The shipped OpenADGrasp-v0 policy from nothing, in step budgets (no wall-clock cap):
-#   1. 2 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal,
+#   1. 4 x 1,200 episodes of the scripted planner under the grasp primitive, with the grasp proposal,
 #      the commanded target and the gap from it to the proposal (proposal_near) in the observation
-#      and the shipped detector (episodes planned from seeds 10000 and 11200, off the evaluation
-#      seeds; the successful ones are kept) as two Minari datasets (v1: the planner since its
-#      narrowest-part, 6 mm-deep rim grasps), collected on the two cores at
-#      once (about 21 min);
-#   2. behaviour cloning of both into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO
-#      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 8 min).
+#      and the shipped detector (episodes planned from seeds 10000, 11200, 13600 and 14800, off the
+#      evaluation seeds; the successful ones are kept) as four Minari datasets (v1: the planner
+#      since its narrowest-part, 6 mm-deep rim grasps), two at a time on the two cores (about
+#      22 + 25 min);
+#   2. behaviour cloning of all four into SB3's PPO policy (MultiInputPolicy [256, 256], the PPO
+#      section of agents/hyperparams/ppo.yaml), 40,000 gradient steps (about 7 min).
 # Usage: bash scripts/train_grasp.sh [POLICY_FOLDER]   (default runs/grasp/bc; the datasets go to
 # $MINARI_DATASETS_PATH or runs/minari). PPO fine-tuning from it is one more command (not shipped:
 # it did not improve on the clone, assets/policies/OpenADGrasp-v0/card.md):
@@ -18,13 +18,15 @@ export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORME
 out=${1:-runs/grasp/bc}
 G=.venv/bin/openad-gym
 kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true, "proposal_near": true}'
-$G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 10000 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-nearw1200-v1 --overwrite --no-progress &
-first=$!
-$G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed 11200 --env-kwargs "$kw" \
-    --dataset-id openad/grasp-nearw1200-b-v1 --overwrite --no-progress &
-second=$!
-wait "$first"
-wait "$second"
-$G demos bc --dataset openad/grasp-nearw1200-v1 openad/grasp-nearw1200-b-v1 --out "$out" --steps 40000 \
-    --seed 0 --overwrite --no-progress
+collect() {  # SEED DATASET_ID
+    $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed "$1" --env-kwargs "$kw" \
+        --dataset-id "$2" --overwrite --no-progress
+}
+collect 10000 openad/grasp-nearw1200-v1 & first=$!
+collect 11200 openad/grasp-nearw1200-b-v1 & second=$!
+wait "$first"; wait "$second"
+collect 13600 openad/grasp-nearw1200-c-v1 & first=$!
+collect 14800 openad/grasp-nearw1200-d-v1 & second=$!
+wait "$first"; wait "$second"
+$G demos bc --dataset openad/grasp-nearw1200-v1 openad/grasp-nearw1200-b-v1 openad/grasp-nearw1200-c-v1 \
+    openad/grasp-nearw1200-d-v1 --out "$out" --steps 40000 --seed 0 --overwrite --no-progress
