@@ -26,8 +26,8 @@ Only successful episodes are kept unless ``keep_all``, or unless an ``executor``
 a learned policy's actions are executed and the planner's action for each of its states is
 recorded; every episode is kept, since the learner's failures are the states it needs labels
 for). The dataset is written to a hidden temporary folder beside its final place and moved there
-at the end: an interrupted or failed collection leaves no dataset (and an existing one, with ``overwrite``, is left as it was).
-Nothing here opens a network connection (no Minari remote).
+at the end: an interrupted or failed collection leaves no dataset (and an existing one, with
+``overwrite``, is left as it was). Nothing here opens a network connection (no Minari remote).
 
 Read one back with Minari itself: ``MINARI_DATASETS_PATH=<root>`` and
 ``minari.load_dataset("openad/touch-scripted-v0")``, or :func:`load_demos` (an id or a path).
