@@ -255,7 +255,7 @@ def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any]
         else:
             executed = perturb(action, action_noise, rng) if action_noise > 0 else action
         obs, reward, terminated, truncated, info = env.step(executed)
-        if executed is not action and hasattr(policy, "follow"):
+        if (executor is not None or action_noise > 0) and hasattr(policy, "follow"):
             policy.follow(executed, action, info)
         observations.append(obs)
         actions.append(action)

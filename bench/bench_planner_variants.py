@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import time
+from collections import Counter
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -40,14 +41,10 @@ def run(name: str, episodes: int, seed: int, perception: str) -> dict:
                                    progress_bar=True),
                       policy_factory=lambda env: ScriptedPolicy(ENV, ScriptedConfig(**settings)))
     ok = sum(r.success for r in result.records)
-    fails: dict[str, int] = {}
-    for r in result.records:
-        if not r.success:
-            key = f"{r.goal}/{r.category}"
-            fails[key] = fails.get(key, 0) + 1
+    fails = Counter(f"{r.goal}/{r.category}" for r in result.records if not r.success)
     return {"variant": name, "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()},
             "perception": perception, "episodes": episodes, "seed": seed, "successes": ok, "rate": ok / episodes,
-            "failures": dict(sorted(fails.items(), key=lambda kv: -kv[1])), "wall_s": result.wall_s,
+            "failures": dict(fails.most_common()), "wall_s": result.wall_s,
             "when": time.strftime("%Y-%m-%d")}
 
 
