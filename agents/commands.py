@@ -55,7 +55,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     e = sub.add_parser("evaluate", help="language-conditioned success rates of a policy")
     e.add_argument("--env", required=True)
-    e.add_argument("--policy", default="default", help="policy folder | default | scripted | random")
+    e.add_argument("--policy", default="default", help="policy folder | default | scripted | ground-truth (Touch: the privileged teacher) | random")
     e.add_argument("--goals", default="train", help="train | synonyms | all | goal file")
     e.add_argument("--episodes", type=int, default=100)
     e.add_argument("--seed", type=int, default=0)

@@ -22,6 +22,11 @@ seed, :data:`DEMO_SEED`, keeps demonstrations off the evaluation seeds this proj
 reset seed whenever the two plans draw the same goal and category there (59 of the 200 training
 word episodes from seed 1000 were, for a 1,200-episode dataset from seed 0).
 
+The recorded actions are the scripted planner's (:class:`~openad_gym.agents.scripted.ScriptedPolicy`,
+which reads the observation's cloud), or with ``teacher="ground-truth"`` on Touch those of the
+privileged toucher (:mod:`openad_gym.agents.privileged`, which reads the true region: the student
+cloned from it sees only the observation).
+
 Only successful episodes are kept unless ``keep_all``, or unless an ``executor`` acts (DAgger:
 a learned policy's actions are executed and the planner's action for each of its states is
 recorded; every episode is kept, since the learner's failures are the states it needs labels
@@ -52,6 +57,7 @@ from openad_gym.agents.envs import OPENAD_ENV_IDS, check_env_kwargs, make_env
 from openad_gym.agents.evaluate import (PERCEPTIONS, env_categories, env_task_affordances, env_unreachable, load_goals,
                                         plan_episodes)
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
+from openad_gym.agents.privileged import GROUND_TRUTH
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.atomic import atomic_dir, write_json
 from openad_gym.envs.sampler import plan_options
@@ -62,7 +68,13 @@ DATA_FORMATS = ("arrow", "parquet", "hdf5")
 """Minari's storage formats: Arrow IPC (the default here), Parquet (smaller), HDF5 (needs h5py)."""
 DEMO_SEED = 10_000
 """Default first reset seed of a collection: above every evaluation seed range used here."""
-ALGORITHM_NAME = "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)"
+TEACHERS = ("scripted", GROUND_TRUTH)
+"""``--teacher``: the scripted planner on the perceived cloud, or (Touch) the privileged toucher."""
+
+ALGORITHM_NAMES = {
+    "scripted": "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)",
+    GROUND_TRUTH: "openad-gym ground-truth toucher (openad_gym.agents.privileged.GroundTruthTouchPolicy)",
+}
 
 
 def require_minari() -> Any:
@@ -134,6 +146,7 @@ class CollectSettings:
     keep_all: bool = False         # keep failed episodes too (their metadata says success=False)
     action_noise: float = 0.0      # std of the noise on the executed motion (recorded: the planner's action)
     executor: str | None = None    # a policy folder (or "default") whose actions are executed (DAgger)
+    teacher: str = "scripted"      # whose actions are recorded: the planner, or Touch's ground-truth toucher
     overwrite: bool = False
     data_format: str = "arrow"
     progress_bar: bool = True
@@ -160,6 +173,11 @@ class CollectSettings:
                 raise ValueError(f"--executor {self.executor} executes the learner's own actions; "
                                  f"--action-noise {self.action_noise} would perturb the planner's, which are "
                                  f"not executed: give one of the two")
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"unknown teacher {self.teacher!r} (--teacher); use one of {', '.join(TEACHERS)}")
+        if self.teacher == GROUND_TRUTH and "touch" not in self.env_id.lower():
+            raise ValueError(f"--teacher {GROUND_TRUTH} touches the true region: it is OpenADTouch-v0's teacher, "
+                             f"not {self.env_id}'s (use --teacher scripted there)")
         if self.perception not in PERCEPTIONS:
             raise ValueError(f"unknown perception {self.perception!r} (--perception); use one of "
                              f"{', '.join(PERCEPTIONS)}")
@@ -328,9 +346,9 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
             if policy_factory is not None:
                 policy = policy_factory(env)
             else:
-                from openad_gym.agents.scripted import ScriptedPolicy
+                from openad_gym.agents.policies import make_policy
 
-                policy = ScriptedPolicy(s.env_id)
+                policy = make_policy(s.teacher, env, s.env_id, s.seed)
             executor = None
             if s.executor is not None:  # DAgger: the learner acts, the planner labels (every episode kept)
                 from openad_gym.agents.policies import make_policy
@@ -345,8 +363,9 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                     env_spec=base.spec, data_format=s.data_format, jpeg_encoding=False)
                 storage.update_metadata({
                     "dataset_id": dataset_id, "minari_version": minari.__version__,
-                    "algorithm_name": ALGORITHM_NAME, "author": {"openad-gym"},
-                    "description": (f"{'All' if keep_all else 'Successful'} episodes of the scripted planner "
+                    "algorithm_name": ALGORITHM_NAMES[s.teacher], "author": {"openad-gym"},
+                    "description": (f"{'All' if keep_all else 'Successful'} episodes of the "
+                                    f"{'ground-truth teacher' if s.teacher == GROUND_TRUTH else 'scripted planner'} "
                                     f"({getattr(policy, 'name', 'policy')}) on {s.env_id} with {s.perception} "
                                     f"perception, goals {s.goals!r}, episodes planned from seed {s.seed}"
                                     + (f", executed actions perturbed by noise of std {s.action_noise}"
@@ -384,7 +403,7 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                                      f"nothing written (collect more --episodes, or keep failures with --all)")
                 storage.update_metadata({"openad_gym": {
                     "env_id": s.env_id, "env_kwargs": kwargs, "perception": s.perception, "goals": s.goals,
-                    "seed": s.seed, "action_noise": s.action_noise,
+                    "seed": s.seed, "action_noise": s.action_noise, "teacher": getattr(policy, "name", s.teacher),
                     "executor": str(s.executor) if s.executor is not None else None,
                     "episodes_tried": tried, "episodes_kept": kept, "successes": successes,
                     "success_rate": successes / tried, "keep_all": keep_all,
@@ -464,6 +483,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--executor", default=None,
                    help="policy folder (or default) whose actions the env executes while the planner's action "
                         "for each state is recorded (DAgger); every episode is kept")
+    c.add_argument("--teacher", default="scripted", choices=TEACHERS,
+                   help="whose actions are recorded: scripted (the planner on the perceived cloud, default) or "
+                        "ground-truth (Touch: the privileged toucher, which reads the true region)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     c.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
     c.add_argument("--data-format", default="arrow", choices=DATA_FORMATS)
@@ -484,7 +506,7 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        action_noise=args.action_noise, executor=args.executor, overwrite=args.overwrite, data_format=args.data_format,
+        action_noise=args.action_noise, executor=args.executor, teacher=args.teacher, overwrite=args.overwrite, data_format=args.data_format,
         progress_bar=not args.no_progress,
     ))
     if result.interrupted:

@@ -222,8 +222,8 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
 
 def policy_meta(spec: str, env_id: str) -> dict[str, Any] | None:
     """The ``policy.json`` of a trained policy spec (``default`` or a folder); ``None`` for the
-    scripted and random baselines and for a folder that is missing (make_policy reports that)."""
-    if spec in ("scripted", "random"):
+    scripted, ground-truth and random baselines and for a folder that is missing (make_policy reports that)."""
+    if spec in ("scripted", "ground-truth", "random"):
         return None
     path = shipped_policy_dir(env_id) if spec == "default" else Path(spec)
     try:

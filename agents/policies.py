@@ -26,7 +26,7 @@ from gymnasium import spaces
 from openad_gym.agents.config import algo_class
 from openad_gym.agents.policy_io import MODEL_FILE, check_env_matches, load_vecnormalize, read_meta, resolve_policy_dir
 
-POLICY_SPECS = ("default", "scripted", "random")
+POLICY_SPECS = ("default", "scripted", "ground-truth", "random")
 
 
 class Policy(Protocol):
@@ -133,7 +133,7 @@ def shipped_policy_dir(env_id: str) -> Path:
 
 
 def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool = False) -> Policy:
-    """Resolve ``default`` (shipped), ``scripted``, ``random`` or a policy path for ``env``.
+    """Resolve ``default`` (shipped), ``scripted``, ``ground-truth``, ``random`` or a policy path for ``env``.
 
     A trained policy must match ``env`` (:func:`~openad_gym.agents.policy_io.check_env_matches`)
     unless ``force`` (``evaluate --force``, which has warned already).
@@ -144,6 +144,10 @@ def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool
         from openad_gym.agents.scripted import ScriptedPolicy
 
         return ScriptedPolicy(env_id)
+    if spec == "ground-truth":  # Touch's privileged teacher: reads the true region, not the observation
+        from openad_gym.agents.privileged import GroundTruthTouchPolicy
+
+        return GroundTruthTouchPolicy(env_id)
     if spec == "default":
         path = shipped_policy_dir(env_id)
         if not (path / MODEL_FILE).is_file():

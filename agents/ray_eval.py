@@ -143,8 +143,8 @@ def unpack_folder(blob: bytes, into: Path) -> Path:
 
 
 def policy_folder(spec: str) -> Path | None:
-    """The folder to send to the workers for ``--policy spec`` (None for default/scripted/random)."""
-    if spec in ("default", "scripted", "random"):
+    """The folder to send to the workers for ``--policy spec`` (None for default/scripted/ground-truth/random)."""
+    if spec in ("default", "scripted", "ground-truth", "random"):
         return None
     path = Path(spec)
     if path.is_file():

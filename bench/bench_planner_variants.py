@@ -1,7 +1,7 @@
 """Scripted Grasp planner variants on validation episodes (success rates, not speed).
 
     .venv/bin/python bench/bench_planner_variants.py [--episodes 200] [--seed 5000] [--perception oracle]
-        [--variants before,narrowest,shallow6] [--out bench/results/planner_variants.jsonl]
+        [--variants shallow6,above6] [--out bench/results/planner_variants.jsonl]
 
 Each variant is a :class:`~openad_gym.agents.scripted.ScriptedConfig` (the grasp heights tried
 below a part's top, the width preference, the lift speed) run by ``openad-gym evaluate``'s own
@@ -25,11 +25,14 @@ from openad_gym.agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E
 
 ENV = "OpenADGrasp-v0"
 VARIANTS: dict[str, dict] = {
-    "before": {"grasp_depths": (0.012, 0.024), "snug_width": 0.03},        # the planner until 2026-12-20
+    "before": {"grasp_depths": (0.012, 0.024), "snug_width": 0.03},        # before the narrowest-part change
     "narrowest": {"grasp_depths": (0.012, 0.024), "snug_width": None},
     "shallow8": {"grasp_depths": (0.008, 0.012, 0.024), "snug_width": None},
-    "shallow6": {"grasp_depths": (0.006, 0.012, 0.024), "snug_width": None},  # the planner now (defaults)
+    "shallow6": {"grasp_depths": (0.006, 0.012, 0.024), "snug_width": None},  # before the above-the-top height
     "shallow8_mid18": {"grasp_depths": (0.008, 0.012, 0.018, 0.024), "snug_width": None},
+    "above6": {"grasp_depths": (-0.006, 0.006, 0.012, 0.024), "snug_width": None},  # the planner now (defaults)
+    "above10": {"grasp_depths": (-0.010, 0.006, 0.012, 0.024), "snug_width": None},
+    "above2": {"grasp_depths": (-0.002, 0.006, 0.012, 0.024), "snug_width": None},
     "narrowest_slow_lift": {"grasp_depths": (0.012, 0.024), "snug_width": None, "lift_speed": 0.25},
 }
 

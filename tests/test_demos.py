@@ -210,6 +210,29 @@ def test_dagger_records_the_planners_labels_on_the_learners_states_and_tracks_it
     env.close()
 
 
+def test_the_ground_truth_teacher_records_the_privileged_touchers_actions_on_the_observations(tmp_path):
+    from openad_gym.envs.scripted import ScriptedToucher
+
+    result = collect(_settings(tmp_path, episodes=2, teacher="ground-truth", perception="detector",
+                               dataset_id="test/touch-gt-v0"))
+    assert result.kept == result.successes == 2  # the privileged toucher touches both
+    ds = load_demos("test/touch-gt-v0", tmp_path)
+    meta = ds.storage.metadata
+    assert "ground-truth teacher" in meta["description"] and "GroundTruthTouchPolicy" in meta["algorithm_name"]
+    assert meta["openad_gym"]["teacher"] == "ground-truth-touch"
+    # the recorded actions are the toucher's on those seeds, step for step
+    env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="detector")
+    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
+    env.reset(seed=plan.seed, options=plan_options(plan))
+    toucher = ScriptedToucher(env.unwrapped)
+    toucher.reset()
+    first = next(iter(ds.iterate_episodes()))
+    for action in first.actions[:5]:
+        np.testing.assert_allclose(action, toucher.act(), atol=1e-6)
+        env.step(action)
+    env.close()
+
+
 def test_bad_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="episodes.*got 0"):
         _settings(tmp_path, episodes=0)
@@ -223,6 +246,10 @@ def test_bad_settings_are_named(tmp_path):
         _settings(tmp_path, executor="scripted")
     with pytest.raises(ValueError, match="--executor runs/clone.*--action-noise 0.2.*one of the two"):
         _settings(tmp_path, executor="runs/clone", action_noise=0.2)
+    with pytest.raises(ValueError, match="unknown teacher 'human'"):
+        _settings(tmp_path, teacher="human")
+    with pytest.raises(ValueError, match="--teacher ground-truth touches.*not OpenADGrasp-v0's"):
+        _settings(tmp_path, env_id="OpenADGrasp-v0", teacher="ground-truth")
     with pytest.raises(ValueError, match="bad dataset id 'no version'"):
         _settings(tmp_path, dataset_id="no version")
     with pytest.raises(ValueError, match="perception='oracle'.*--perception"):

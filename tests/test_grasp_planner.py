@@ -34,7 +34,7 @@ def test_grasp_goes_across_the_narrow_side_of_the_region():
     assert plan.feasible and plan.region_score == 1.0
     assert abs(abs(plan.yaw) - np.pi / 2) < 1e-9       # 3 cm across x, not 10 cm across y
     assert 0.025 < plan.width < 0.032
-    assert 0.05 < plan.centre[2] < 0.08                 # pads on the region, above the table
+    assert 0.05 < plan.centre[2] < 0.08 + 0.007         # pads on the region, above the table
     assert abs(plan.centre[0]) < 0.005                  # centred on the part
 
 
@@ -133,8 +133,30 @@ def test_a_rim_is_pinched_across_its_wall_high_on_it_unless_a_snug_width_is_aske
     assert plan.width < 0.01                                   # the wall between the pads, not a span
     radial = plan.centre[:2] / np.linalg.norm(plan.centre[:2])
     assert abs(closing_axis(plan.yaw)[:2] @ radial) > 0.9      # closing across the wall
-    assert abs(plan.centre[2] - (0.10 - 0.006)) < 0.002        # the shallowest height: pads on the rim
+    assert abs(plan.centre[2] - (0.10 + 0.006)) < 0.002        # the highest height: pads on the rim alone
     deep = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, depths=(0.024,))
     assert abs(deep.centre[2] - (0.10 - 0.024)) < 0.002
     snug = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, snug_width=0.03)
     assert snug.feasible and abs(snug.width - 0.03) < abs(plan.width - 0.03)
+
+
+def bowl_cloud(rim=0.08, base=0.045, height=0.06, wall=0.004, n=8000, seed=0):
+    """Points on a flared bowl's sloped wall (radius ``base`` at z = 0 to ``rim`` at ``height``)."""
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0, 2 * np.pi, n)
+    z = rng.uniform(0, height, n)
+    r = base + (rim - base) * z / height - np.where(rng.random(n) < 0.5, 0.0, wall)
+    return np.column_stack([r * np.cos(a), r * np.sin(a), z])
+
+
+def test_a_flared_rim_is_pinched_from_above_its_top_so_both_pads_meet_the_rim_band():
+    pts = bowl_cloud()
+    scores = (pts[:, 2] > 0.06 - 0.012).astype(float)  # the rim band: the top 12 mm
+    yaws = np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False)
+    # 6 mm below the top the pads reach 23.5 mm down the sloped wall: the inner pad meets the
+    # inner face at its lower edge, below the band
+    low = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, depths=(0.006, 0.012, 0.024))
+    assert low.region_score < 0.5
+    plan = plan_grasp(pts, scores, table_z=0.0, yaws=yaws)
+    assert plan.feasible and plan.region_score == 1.0
+    assert abs(plan.centre[2] - (0.06 + 0.006)) < 0.002  # the tool centre above the top
