@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from openad_gym.control.grasp_planner import complete_by_symmetry, plan_grasp
+from openad_gym.control.grasp_planner import GRASP_DEPTHS, complete_by_symmetry, plan_grasp
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.observations import BIG
 from openad_gym.transforms import object_to_world
@@ -106,11 +106,13 @@ class GraspProposal:
 
 def propose_grasp(points: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
                   centre_local: np.ndarray, camera_pos: np.ndarray, table_z: float, tcp_yaw: float,
-                  tried: list[np.ndarray] | None = None, seed: int = 0) -> GraspProposal:
+                  tried: list[np.ndarray] | None = None, seed: int = 0,
+                  depths: tuple[float, ...] = GRASP_DEPTHS) -> GraspProposal:
     """Plan a top-down grasp on a scored cloud (object frame ``points``, their goal ``scores``).
 
     ``centre_local``: the object's bounding-box centre (object frame), the mirror plane's anchor;
-    ``tried``: world positions of the grasps already tried (kept ``RETRY_EXCLUSION`` away from).
+    ``tried``: world positions of the grasps already tried (kept ``RETRY_EXCLUSION`` away from);
+    ``depths``: the heights below a part's top tried (:data:`~openad_gym.control.grasp_planner.GRASP_DEPTHS`).
     """
     world = object_to_world(np.asarray(points, dtype=float), obj_pos, obj_mat)
     scores = np.asarray(scores, dtype=float)
@@ -118,7 +120,7 @@ def propose_grasp(points: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray, o
     full, full_scores = complete_by_symmetry(world, scores, centre, centre - np.asarray(camera_pos, dtype=float))
     yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PROPOSAL_YAWS, endpoint=False)
     plan = plan_grasp(full, full_scores, table_z, yaws, n_seen=len(world), seed=seed,
-                      exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION)
+                      exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION, depths=depths)
     local = obj_mat.T @ (np.asarray(plan.centre, dtype=float) - obj_pos)
     return GraspProposal(local, half_turn(plan.yaw - yaw_of(obj_mat)), float(plan.width), float(plan.region_score),
                          bool(plan.feasible))

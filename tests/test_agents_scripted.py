@@ -64,8 +64,8 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
     from openad_gym.envs.sampler import plan_options
 
     env = gym.make("OpenADGrasp-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp")
-    plan = plan_episodes(load_goals("train"), env_categories(env), 3, 1000, env_task_affordances(env))[1]
-    obs, info = env.reset(seed=plan.seed, options=plan_options(plan))  # a trash can's lid: the first grasps slip
+    plan = plan_episodes(load_goals("train"), env_categories(env), 4, 1000, env_task_affordances(env))[3]
+    obs, info = env.reset(seed=plan.seed, options=plan_options(plan))  # a mug's rim: the first grasp slips
     pol = ScriptedPolicy("OpenADGrasp-v0")
     pol.reset(env, obs, info)
     triggers, centres = 0, []

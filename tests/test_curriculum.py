@@ -29,9 +29,12 @@ def test_share_falls_linearly_to_zero():
 
 def test_pregrasp_start_puts_the_open_tool_over_the_proposal():
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
-    home_obs, home_info = env.reset(seed=1004)
+    # seed 1006: a knife by its handle (from the pregrasp start one trigger lifts 4 of the 12
+    # episodes from seed 1000, oracle masks; seed 1004's mug did until the planner's grasps from
+    # above a part's top)
+    home_obs, home_info = env.reset(seed=1006)
     assert "start" not in home_info
-    obs, info = env.reset(seed=1004, options={"start": "pregrasp"})
+    obs, info = env.reset(seed=1006, options={"start": "pregrasp"})
     assert info["start"] == "pregrasp" and info["category"] == home_info["category"]
     base = env.unwrapped
     offset = base.scene.tcp_mat @ obs["grasp_offset"]  # world frame: the proposal is straight below

@@ -52,12 +52,17 @@ def test_proposal_closes_across_the_bar_and_moves_with_its_pose():
     scores = (pts[:, 2] > 0.025).astype(float)  # the top 1.5 cm are the region
     for yaw in (0.0, 0.6):
         obj_pos, obj_mat = np.array([0.6, 0.05, 0.0]), rot_z(yaw)
-        p = propose_grasp(pts, scores, obj_pos, obj_mat, np.array([0.0, 0.0, 0.02]),
-                          camera_pos=np.array([1.15, 0.0, 0.5]), table_z=0.0, tcp_yaw=0.0)
+        kw = dict(camera_pos=np.array([1.15, 0.0, 0.5]), table_z=0.0, tcp_yaw=0.0)
+        # the heights below the top only: the tool centre 6 mm above a part's top (GRASP_DEPTHS)
+        # makes the narrowest-part ranking take the bar's end, where the slice under the pads'
+        # lower 11.5 mm reads narrowest (closing across its corner)
+        p = propose_grasp(pts, scores, obj_pos, obj_mat, np.array([0.0, 0.0, 0.02]), depths=(0.006, 0.012, 0.024), **kw)
         assert p.feasible and p.score > 0.5 and 0.028 < p.width < 0.04
         assert abs(p.centre[1]) < 0.005 and 0.02 < p.centre[2] < 0.05  # over the bar, in its frame
         across = closing_axis(p.yaw)  # object frame: the fingers close across the 3 cm side (y)
         assert abs(across[1]) >= np.cos(np.pi / 16) - 1e-9, (yaw, p.yaw)  # within half a yaw step (8 over pi)
+        end = propose_grasp(pts, scores, obj_pos, obj_mat, np.array([0.0, 0.0, 0.02]), **kw)
+        assert end.feasible and abs(abs(end.centre[0]) - 0.06) < 0.005 and end.centre[2] > 0.04
 
 
 def follow(env, steps: int = 120, hover: float | None = None):

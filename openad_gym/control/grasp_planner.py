@@ -69,11 +69,13 @@ GRASP_DEPTHS = (-0.006, 0.006, 0.012, 0.024)
 tilts in the pads, and a pad reaching far below the rim band loses its last contact in it. The
 tool centre 6 mm *above* the top leaves only the pads' lower 11.5 mm on the part: on a flared
 bowl's sloped wall a vertical pad meets the inner face at its lower edge, which at 6 mm deep lies
-below the rim band. Scripted planner, oracle, 200 validation episodes from seed 5000, with the
-narrowest-part preference of :func:`plan_grasp`: (0.012, 0.024) 75.0%, adding 8 mm 76.0%, adding
-6 mm 77.5%, adding 8 and 18 mm 77.0%, adding 6 mm and -6 mm 83.0% (bowls by the rim 2/12 ->
-11/12; -10 mm 6/12, -2 mm 3/12); ``bench/bench_planner_variants.py``,
-``bench/results/planner_variants.jsonl``."""
+below the rim band. Scripted planner, 200 validation episodes from seed 5000, with the
+narrowest-part preference of :func:`plan_grasp`, oracle: (0.012, 0.024) 75.0%, adding 8 mm 76.0%,
+adding 6 mm 77.5% (bowls by the rim failed 10 times), adding 6 mm and -6 mm 83.0% (bowls: 1),
+-10 mm instead 76.0%, -2 mm 77.5%; detector: 67.5% -> 80.0% (``bench/bench_planner_variants.py``,
+``bench/results/planner_variants.jsonl``). Known cost: on a box the narrowest slice at that
+height is at an end, so a bar is taken by its end, closing across its corner
+(``tests/test_grasp_proposal.py``)."""
 
 
 def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaw: float,
