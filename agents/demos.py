@@ -343,16 +343,11 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
     start = time.time()
     with sigterm_raises():
         try:
-            if policy_factory is not None:
-                policy = policy_factory(env)
-            else:
-                from openad_gym.agents.policies import make_policy
+            from openad_gym.agents.policies import make_policy
 
-                policy = make_policy(s.teacher, env, s.env_id, s.seed)
+            policy = policy_factory(env) if policy_factory is not None else make_policy(s.teacher, env, s.env_id, s.seed)
             executor = None
             if s.executor is not None:  # DAgger: the learner acts, the planner labels (every episode kept)
-                from openad_gym.agents.policies import make_policy
-
                 executor = make_policy(str(s.executor), env, s.env_id, s.seed)
             keep_all = s.keep_all or executor is not None
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env),
@@ -506,8 +501,8 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        action_noise=args.action_noise, executor=args.executor, teacher=args.teacher, overwrite=args.overwrite, data_format=args.data_format,
-        progress_bar=not args.no_progress,
+        action_noise=args.action_noise, executor=args.executor, teacher=args.teacher, overwrite=args.overwrite,
+        data_format=args.data_format, progress_bar=not args.no_progress,
     ))
     if result.interrupted:
         return 130
