@@ -57,6 +57,7 @@ from openad_gym.agents.envs import OPENAD_ENV_IDS, check_env_kwargs, make_env
 from openad_gym.agents.evaluate import (PERCEPTIONS, env_categories, env_task_affordances, env_unreachable, load_goals,
                                         plan_episodes)
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
+from openad_gym.agents.policies import BASELINE_SPECS
 from openad_gym.agents.privileged import GROUND_TRUTH
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.atomic import atomic_dir, write_json
@@ -166,7 +167,7 @@ class CollectSettings:
             raise ValueError(f"action_noise (--action-noise) must be a number in [0, 1] (action units), "
                              f"got {self.action_noise!r}")
         if self.executor is not None:
-            if not isinstance(self.executor, (str, Path)) or str(self.executor) in ("scripted", "random", ""):
+            if not isinstance(self.executor, (str, Path)) or str(self.executor) in (*BASELINE_SPECS, ""):
                 raise ValueError(f"executor (--executor) must be a trained policy folder or default, "
                                  f"got {self.executor!r}")
             if self.action_noise:

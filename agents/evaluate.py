@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from openad_gym.agents.config import check_int
 from openad_gym.agents.envs import REQUIRED, check_env_id, env_keywords, make_env
-from openad_gym.agents.policies import make_policy, shipped_policy_dir
+from openad_gym.agents.policies import BASELINE_SPECS, make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, read_meta, resolve_policy_dir, same_value
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
@@ -223,7 +223,7 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
 def policy_meta(spec: str, env_id: str) -> dict[str, Any] | None:
     """The ``policy.json`` of a trained policy spec (``default`` or a folder); ``None`` for the
     scripted, ground-truth and random baselines and for a folder that is missing (make_policy reports that)."""
-    if spec in ("scripted", "ground-truth", "random"):
+    if spec in BASELINE_SPECS:
         return None
     path = shipped_policy_dir(env_id) if spec == "default" else Path(spec)
     try:

@@ -27,6 +27,9 @@ from openad_gym.agents.config import algo_class
 from openad_gym.agents.policy_io import MODEL_FILE, check_env_matches, load_vecnormalize, read_meta, resolve_policy_dir
 
 POLICY_SPECS = ("default", "scripted", "ground-truth", "random")
+"""The named ``--policy`` values; anything else is a policy folder (``default`` is the shipped one)."""
+BASELINE_SPECS = POLICY_SPECS[1:]
+"""The named policies that are not trained folders (no ``policy.json``)."""
 
 
 class Policy(Protocol):

@@ -144,7 +144,9 @@ def unpack_folder(blob: bytes, into: Path) -> Path:
 
 def policy_folder(spec: str) -> Path | None:
     """The folder to send to the workers for ``--policy spec`` (None for default/scripted/ground-truth/random)."""
-    if spec in ("default", "scripted", "ground-truth", "random"):
+    from openad_gym.agents.policies import POLICY_SPECS
+
+    if spec in POLICY_SPECS:
         return None
     path = Path(spec)
     if path.is_file():
