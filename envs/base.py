@@ -38,7 +38,15 @@ from openad_gym.envs.config import CONTROL_MODES, GRASP_PRIMITIVE, EnvConfig
 from openad_gym.envs.control import EndEffectorControl, FailureCheck
 from openad_gym.envs.goals import UNREACHABLE, Goal
 from openad_gym.envs.ground_truth import GroundTruthRegion
-from openad_gym.envs.observations import EnvObserver, ObservationConfig, RegionSummary, command_entry, command_space
+from openad_gym.envs.observations import (
+    EnvObserver,
+    ObservationConfig,
+    RegionSummary,
+    command_entry,
+    command_space,
+    tip_region_entry,
+    tip_region_space,
+)
 from openad_gym.envs.registration import ENV_DEFAULTS
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
@@ -123,6 +131,8 @@ class OpenADBaseEnv(gymnasium.Env):
         self.observation_space = self.observer.space
         if cfg.command_obs:
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **command_space()})
+        if cfg.tip_region:
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_region_space()})
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
@@ -332,6 +342,8 @@ class OpenADBaseEnv(gymnasium.Env):
                                     self.view, self.region, self.np_random)
         if self.cfg.command_obs:
             obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
+        if self.cfg.tip_region:
+            obs.update(tip_region_entry(self.region, self.scene.fingertips(), obj_pos, obj_mat, self.scene.tcp_mat))
         return obs
 
     def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:

@@ -22,6 +22,10 @@ axes, origin at the tool centre), which is what a policy needs to move toward a 
 - ``tcp_command`` (3,): the controller's commanded tool-centre target minus the tool centre
   (only with ``command_obs=True``; :func:`command_entry`). Actions move that target, not the
   tool (envs/control.py), so without it the policy acts on a state it cannot see.
+- ``tip_region`` (6,): from each fingertip (left, right) to the nearest point of the predicted
+  goal region, gripper frame (only with ``tip_region=True``; :func:`tip_region_entry`). The
+  region's centroid can lie off the surface (a ring round a mug's body, a handle's arc, two ear
+  cushions); the nearest region point never does, and it moves as the fingers move.
 
 ``"depth"`` adds ``depth`` and ``affordance_mask``: (1, H, W) uint8 images aligned pixel for
 pixel, channel-first for SB3's ``NatureCNN``. Depth maps ``depth_range`` linearly to 1..255 (0 = no
@@ -85,6 +89,23 @@ def command_entry(command: np.ndarray, tcp_pos: np.ndarray, tcp_mat: np.ndarray)
     """``tcp_command``: the commanded tool-centre target (world) minus the tool centre, gripper frame."""
     offset = np.asarray(tcp_mat).T @ (np.asarray(command, dtype=float) - np.asarray(tcp_pos, dtype=float))
     return {"tcp_command": np.clip(offset, -BIG, BIG).astype(np.float32)}
+
+
+def tip_region_space() -> dict[str, spaces.Box]:
+    """The ``tip_region`` entry (``tip_region=True``)."""
+    return {"tip_region": _box(6)}
+
+
+def tip_region_entry(region: "RegionSummary", tips: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
+                     tcp_mat: np.ndarray) -> dict[str, np.ndarray]:
+    """``tip_region``: for each fingertip (``tips``, (2, 3) world) the offset to the nearest predicted
+    region point (``region.region``, object frame), in the gripper frame, left then right."""
+    world = np.asarray(region.region, dtype=float) @ np.asarray(obj_mat, dtype=float).T + obj_pos
+    tips = np.asarray(tips, dtype=float)
+    gap = world[None, :, :] - tips[:, None, :]  # (2, M, 3)
+    nearest = gap[np.arange(len(tips)), np.einsum("tmk,tmk->tm", gap, gap).argmin(axis=1)]
+    offset = nearest @ np.asarray(tcp_mat, dtype=float)  # R^T v for each row
+    return {"tip_region": np.clip(offset.ravel(), -BIG, BIG).astype(np.float32)}
 
 
 def observation_space(cfg: ObservationConfig) -> spaces.Dict:

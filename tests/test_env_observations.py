@@ -125,3 +125,46 @@ def test_command_obs_tracks_the_commanded_target():
     assert "tcp_command" not in gym.make("OpenADTouch-v0", perception="oracle").observation_space.spaces
     with pytest.raises(ValueError, match="command_obs must be True or False"):
         gym.make("OpenADTouch-v0", perception="oracle", command_obs="yes")
+
+
+def test_tip_region_entry_is_each_tips_nearest_region_point_in_the_gripper_frame():
+    from openad_gym.envs.observations import tip_region_entry
+    from openad_gym.transforms import rot_z
+
+    # a ring of region points (a mug body's band): its centroid lies off the surface, at the ring's centre
+    angles = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    ring = np.stack([0.04 * np.cos(angles), 0.04 * np.sin(angles), np.zeros(8)], axis=1)
+    summary = RegionSummary.from_cloud(ring, np.ones(8), np.ones(8, dtype=bool), np.tile([1.0, 0, 0], (8, 1)), 4)
+    obj_pos, obj_mat = np.array([0.5, 0.0, 0.1]), rot_z(np.pi / 2)  # object x along world y
+    tips = np.array([[0.5, 0.1, 0.1],     # beside the ring on world +y: nearest is local (0.04, 0, 0) = world (0.5, 0.04)
+                     [0.6, 0.0, 0.15]])   # above world +x: nearest is local (0, -0.04, 0) = world (0.54, 0, 0.1)
+    tcp_mat = rot_z(np.pi / 2)  # gripper x along world y
+    out = tip_region_entry(summary, tips, obj_pos, obj_mat, tcp_mat)["tip_region"]
+    assert out.dtype == np.float32 and out.shape == (6,)
+    left_world = np.array([0.5, 0.04, 0.1]) - tips[0]   # (0, -0.06, 0)
+    right_world = np.array([0.54, 0.0, 0.1]) - tips[1]  # (-0.06, 0, -0.05)
+    np.testing.assert_allclose(out[:3], tcp_mat.T @ left_world, atol=1e-6)
+    np.testing.assert_allclose(out[3:], tcp_mat.T @ right_world, atol=1e-6)
+    np.testing.assert_allclose(out[:3], [-0.06, 0.0, 0.0], atol=1e-6)  # world -y is gripper -x
+    assert np.linalg.norm(summary.centroid) < 1e-9  # what region_centroid would point at: the ring's empty middle
+
+
+def test_tip_region_obs_points_at_the_region_as_the_fingers_move():
+    import gymnasium as gym
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", tip_region=True)
+    obs, info = env.reset(seed=1)
+    assert "tip_region" in env.observation_space.spaces and env.observation_space.contains(obs)
+    u = env.unwrapped
+    gap = np.linalg.norm(obs["tip_region"].reshape(2, 3), axis=1).min()
+    # the oracle region is the true region as the camera sees it: never nearer than the whole truth, and close to it
+    assert info["distance"] - 1e-4 <= gap <= info["distance"] + 0.01
+    for _ in range(10):  # step along the left tip's offset (world axes, the action's)
+        world = u.scene.tcp_mat @ obs["tip_region"][:3]
+        obs, _, terminated, _, info = env.step(np.append(np.clip(world / u.cfg.max_delta, -1, 1), 0.0).astype(np.float32))
+        if terminated:
+            break
+    assert np.linalg.norm(obs["tip_region"].reshape(2, 3), axis=1).min() < gap - 0.1
+    assert "tip_region" not in gym.make("OpenADTouch-v0", perception="oracle").observation_space.spaces
+    with pytest.raises(ValueError, match="tip_region must be True or False"):
+        gym.make("OpenADTouch-v0", perception="oracle", tip_region="yes")
