@@ -44,6 +44,8 @@ from openad_gym.envs.observations import (
     RegionSummary,
     command_entry,
     command_space,
+    tip_object_entry,
+    tip_object_space,
     tip_region_entry,
     tip_region_space,
 )
@@ -133,6 +135,8 @@ class OpenADBaseEnv(gymnasium.Env):
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **command_space()})
         if cfg.tip_region:
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_region_space()})
+        if cfg.tip_object:
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_object_space()})
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
@@ -344,6 +348,9 @@ class OpenADBaseEnv(gymnasium.Env):
             obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
         if self.cfg.tip_region:
             obs.update(tip_region_entry(self.region, self.scene.fingertips(), obj_pos, obj_mat, self.scene.tcp_mat))
+        if self.cfg.tip_object:
+            outside = self.view.points[~self.view.in_region]
+            obs.update(tip_object_entry(outside, self.scene.fingertips(), obj_pos, obj_mat, self.scene.tcp_mat))
         return obs
 
     def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:

@@ -168,3 +168,31 @@ def test_tip_region_obs_points_at_the_region_as_the_fingers_move():
     assert "tip_region" not in gym.make("OpenADTouch-v0", perception="oracle").observation_space.spaces
     with pytest.raises(ValueError, match="tip_region must be True or False"):
         gym.make("OpenADTouch-v0", perception="oracle", tip_region="yes")
+
+
+def test_nearest_offsets_without_points_point_far_down():
+    from openad_gym.envs.observations import BIG, nearest_offsets
+
+    out = nearest_offsets(np.zeros((0, 3)), np.zeros((2, 3)), np.zeros(3), np.eye(3), np.eye(3))
+    np.testing.assert_array_equal(out, [[0.0, 0.0, BIG], [0.0, 0.0, BIG]])
+
+
+def test_tip_object_obs_is_the_nearest_perceived_point_outside_the_region():
+    import gymnasium as gym
+
+    from openad_gym.transforms import object_to_world
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", tip_object=True)
+    obs, _ = env.reset(seed=3)
+    assert "tip_object" in env.observation_space.spaces and env.observation_space.contains(obs)
+    u = env.unwrapped
+    pos, mat = u.object_pose()
+    outside = object_to_world(u.view.points[~u.view.in_region], pos, mat)
+    inside = object_to_world(u.view.points[u.view.in_region], pos, mat)
+    for k, tip in enumerate(u.fingertips()):  # brute force, in the world: the nearest outside point
+        gap = u.scene.tcp_mat @ obs["tip_object"][3 * k:3 * k + 3]
+        dist = np.linalg.norm(outside - tip, axis=1)
+        np.testing.assert_allclose(tip + gap, outside[dist.argmin()], atol=1e-5)
+        assert np.linalg.norm(inside - (tip + gap), axis=1).min() > 0  # never a region point
+    with pytest.raises(ValueError, match="tip_object must be True or False"):
+        gym.make("OpenADTouch-v0", perception="oracle", tip_object=2)
