@@ -50,6 +50,7 @@ from openad_gym.envs.observations import (
     tip_region_space,
 )
 from openad_gym.envs.registration import ENV_DEFAULTS
+from openad_gym.envs.rewards import REWARD_MODES
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
 from openad_gym.envs.scene import Scene, SceneConfig
@@ -105,6 +106,8 @@ class OpenADBaseEnv(gymnasium.Env):
     """(category, affordance) pairs this task never draws (envs/goals.py)."""
     has_grasp_primitive = False
     """Whether the task offers ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (Grasp does)."""
+    reward_modes: tuple[str, ...] = REWARD_MODES
+    """The ``reward_mode`` values this task defines."""
     config_class = EnvConfig
     """The dataclass of this env's ``gymnasium.make`` keywords (read by ``agents/envs.py``)."""
     env_id: str | None = None
@@ -137,6 +140,9 @@ class OpenADBaseEnv(gymnasium.Env):
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_region_space()})
         if cfg.tip_object:
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_object_space()})
+        if cfg.reward_mode not in self.reward_modes:
+            raise ValueError(f"reward_mode {cfg.reward_mode!r} is not defined for {type(self).__name__}; "
+                             f"use one of {self.reward_modes}")
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")

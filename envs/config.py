@@ -65,7 +65,7 @@ class EnvConfig:
     obs_mode: str = "state"  # "state" | "depth" | "pointcloud"
     control_mode: str = "pd_ee_delta_pos"  # or "pd_ee_delta_pos_yaw" (+ yaw rate), "pd_ee_delta_pos_yaw_grasp"
     # (Grasp's default: envs/registration.py ENV_DEFAULTS puts each task's own defaults over these)
-    reward_mode: str = "dense"  # "dense" | "sparse"
+    reward_mode: str = "dense"  # "dense" | "sparse" | "approach" (Touch; envs/rewards.py)
     perception: str = "detector"  # "detector" (shipped checkpoint) | "oracle" (ground-truth labels)
     detector: Any = None  # a loaded AffordanceDetector (overrides ``checkpoint``)
     checkpoint: str = "default"  # path of a detector checkpoint, or the shipped "default"

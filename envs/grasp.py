@@ -82,6 +82,7 @@ class OpenADGraspEnv(OpenADBaseEnv):
     task_affordances = GRASP_AFFORDANCES
     unreachable = GRASP_UNREACHABLE
     has_grasp_primitive = True
+    reward_modes = ("dense", "sparse")
 
     def __init__(self, render_mode: str | None = None, **kwargs) -> None:
         approach = kwargs.get("grasp_approach", "top")
