@@ -352,11 +352,13 @@ class OpenADBaseEnv(gymnasium.Env):
                                     self.view, self.region, self.np_random)
         if self.cfg.command_obs:
             obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
-        if self.cfg.tip_region:
-            obs.update(tip_region_entry(self.region, self.scene.fingertips(), obj_pos, obj_mat, self.scene.tcp_mat))
-        if self.cfg.tip_object:
-            outside = self.view.points[~self.view.in_region]
-            obs.update(tip_object_entry(outside, self.scene.fingertips(), obj_pos, obj_mat, self.scene.tcp_mat))
+        if self.cfg.tip_region or self.cfg.tip_object:
+            tips, tcp_mat = self.scene.fingertips(), self.scene.tcp_mat
+            if self.cfg.tip_region:
+                obs.update(tip_region_entry(self.region, tips, obj_pos, obj_mat, tcp_mat))
+            if self.cfg.tip_object:
+                outside = self.view.points[~self.view.in_region]
+                obs.update(tip_object_entry(outside, tips, obj_pos, obj_mat, tcp_mat))
         return obs
 
     def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:

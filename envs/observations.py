@@ -28,7 +28,8 @@ axes, origin at the tool centre), which is what a policy needs to move toward a 
   cushions); the nearest region point never does, and it moves as the fingers move.
 - ``tip_object`` (6,): from each fingertip to the nearest perceived object point outside the
   predicted region, gripper frame (only with ``tip_object=True``; :func:`tip_object_entry`):
-  what a finger must go round on its way to the region.
+  what a finger must go round on its way to the region; ``BIG`` metres straight down when every
+  perceived point is in the region.
 
 ``"depth"`` adds ``depth`` and ``affordance_mask``: (1, H, W) uint8 images aligned pixel for
 pixel, channel-first for SB3's ``NatureCNN``. Depth maps ``depth_range`` linearly to 1..255 (0 = no
