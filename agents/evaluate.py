@@ -119,8 +119,10 @@ def plan_episodes(goals: list[Goal], categories: tuple[str, ...], episodes: int,
 
 
 def run_episode(env: gym.Env, policy: Any, plan: EpisodePlan, perception: str,
-                on_frame: Callable[[np.ndarray, dict[str, Any]], None] | None = None) -> EpisodeRecord:
-    """Run one planned episode to termination or truncation; ``on_frame`` gets rendered frames."""
+                on_frame: Callable[[np.ndarray, dict[str, Any]], None] | None = None,
+                on_info: Callable[[dict[str, Any]], None] | None = None) -> EpisodeRecord:
+    """Run one planned episode to termination or truncation; ``on_frame`` gets rendered frames,
+    ``on_info`` the ``info`` of every step."""
     obs, info = env.reset(seed=plan.seed, options=plan_options(plan))
     policy.reset(env, obs, info)
     if on_frame is not None:
@@ -131,6 +133,8 @@ def run_episode(env: gym.Env, policy: Any, plan: EpisodePlan, perception: str,
         total += float(reward)
         length += 1
         success = success or bool(info.get("is_success", False))
+        if on_info is not None:
+            on_info(info)
         if on_frame is not None:
             on_frame(env.render(), info)
         if terminated or truncated:

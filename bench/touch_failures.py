@@ -38,9 +38,9 @@ from openad_gym.agents.evaluate import (  # noqa: E402
     load_goals,
     plan_episodes,
     policy_env_kwargs,
+    run_episode,
 )
 from openad_gym.agents.policies import make_policy  # noqa: E402
-from openad_gym.envs.sampler import plan_options  # noqa: E402
 
 ENV = "OpenADTouch-v0"
 BLOCKED_STEPS = 10
@@ -66,22 +66,20 @@ def classify(policy: str, episodes: int, seed: int, perception: str, goals: str 
     kinds: Counter[str] = Counter()
     failed, successes = [], 0
     for plan in tqdm(plans, desc=f"{policy} / {perception}"):
-        obs, info = env.reset(seed=plan.seed, options=plan_options(plan))
-        actor.reset(env, obs, info)
-        contact_steps, closest = 0, float(info["distance"])
-        while True:
-            obs, _, terminated, truncated, info = env.step(actor.act(obs))
-            contact_steps += info["contacts"]["count"] > 0
-            closest = min(closest, float(info["distance"]))
-            if terminated or truncated:
-                break
-        if info["is_success"]:
+        seen = {"contact_steps": 0, "closest": float("inf")}
+
+        def track(info: dict) -> None:
+            seen["contact_steps"] += info["contacts"]["count"] > 0
+            seen["closest"] = min(seen["closest"], float(info["distance"]))
+
+        rec = run_episode(env, actor, plan, perception, on_info=track)
+        if rec.success:
             successes += 1
             continue
-        kind = failure_kind(contact_steps, closest)
+        kind = failure_kind(seen["contact_steps"], seen["closest"])
         kinds[kind] += 1
-        failed.append({"seed": plan.seed, "category": info["category"], "goal": info["goal"], "kind": kind,
-                       "closest_mm": round(1000 * closest, 1), "contact_steps": contact_steps})
+        failed.append({"seed": plan.seed, "category": rec.category, "goal": rec.goal, "kind": kind,
+                       "closest_mm": round(1000 * seen["closest"], 1), "contact_steps": seen["contact_steps"]})
     env.close()
     return {"policy": policy, "env_kwargs": kwargs, "episodes": len(plans), "seed": seed, "goals": goals,
             "successes": successes, "failures": dict(kinds), "failed": failed}

@@ -218,3 +218,19 @@ def test_saved_policy_and_report_files_are_world_readable(tmp_path):
     for f in report:
         assert f.is_file() and mode(f) == 0o644, f
     assert mode(tmp_path / "run" / "run.json") == 0o644
+
+
+def test_run_episode_hands_every_steps_info_to_on_info():
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+    from openad_gym.agents.evaluate import env_categories, load_goals, run_episode
+    from openad_gym.agents.policies import make_policy
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256)
+    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 7)[0]
+    infos: list[dict] = []
+    rec = run_episode(env, make_policy("random", env, "OpenADTouch-v0"), plan, "oracle", on_info=infos.append)
+    assert len(infos) == rec.length and rec.length > 0
+    assert infos[-1]["is_success"] == rec.success and all("distance" in i for i in infos)
+    env.close()
