@@ -19,6 +19,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import signal
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -196,6 +197,13 @@ def class_weights(counts: np.ndarray) -> np.ndarray:
     return weights
 
 
+def _ignore_sigint() -> None:
+    """Pool initializer: Ctrl-C reaches the whole process group, but only the parent handles it
+    (it then terminates the pool); a worker that raised ``KeyboardInterrupt`` would lose its task
+    and leave ``Pool.join`` waiting for it forever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _writers(root: Path, split: str, partial: bool) -> dict[str, PickledListWriter]:
     return {fmt: PickledListWriter(root / fmt / data_file(fmt, split, partial)) for fmt in FORMATS}
 
@@ -238,13 +246,14 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
     shapes = {s: {c: 0 for c in config.categories} for s in SPLITS}
     resampled = 0
     bar = tqdm(total=len(tasks), desc="shapes", unit="shape", disable=not config.progress)
-    if config.workers > 1:
-        pool = multiprocessing.get_context().Pool(int(config.workers))
-        results = pool.imap(make_shape, tasks, chunksize=2)
-    else:
-        pool = None
-        results = map(make_shape, tasks)
+    pool = None
+    finished = False
     try:
+        if config.workers > 1:
+            pool = multiprocessing.get_context().Pool(int(config.workers), initializer=_ignore_sigint)
+            results = pool.imap(make_shape, tasks, chunksize=2)
+        else:
+            results = map(make_shape, tasks)
         for task, (clouds, n_resampled) in zip(tasks, results):
             split = split_of(task.index, n)
             shapes[split][task.category] += 1
@@ -259,10 +268,14 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
                 if hf_split == split:
                     writer.append(hf_rows(clouds, is_partial, split))
             bar.update(1)
+        finished = True
     finally:
         bar.close()
-        if pool is not None:
-            pool.close()
+        if pool is not None:  # on an error or Ctrl-C, stop the workers rather than wait for their tasks
+            if finished:
+                pool.close()
+            else:
+                pool.terminate()
             pool.join()
     for split in SPLITS:
         for group in writers[split].values():

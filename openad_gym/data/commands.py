@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,12 @@ def run_build(args: argparse.Namespace) -> int:
         categories=_categories(args.categories), overwrite=args.overwrite, workers=args.workers,
         points=args.points, progress=not args.no_progress, hf=args.hf,
     )
-    meta = build_dataset(config)
+    try:
+        meta = build_dataset(config)
+    except KeyboardInterrupt:  # the build removed its temporary folder; say so in one line, no traceback
+        print(f"openad-gym: data build interrupted; {args.out} "
+              f"{'left as it was' if args.out.exists() else 'not written'}", file=sys.stderr)
+        return 130
     c = meta["counts"]
     print(f"wrote {args.out}: " + ", ".join(f"{s} {c[s]['shapes']} shapes" for s in ("train", "val", "test"))
           + f", {meta['views_per_shape']} views each, {meta['resampled_views']} views resampled"
