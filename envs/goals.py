@@ -42,21 +42,43 @@ def synonym_goals() -> list[Goal]:
     return [Goal(syn, lab, False) for syn, lab in zip(SYNONYM_LABELS, TRAIN_LABELS) if lab != "none"]
 
 
+def is_seen(phrase: str, affordance: str) -> bool:
+    """Whether training saw ``phrase`` for ``affordance``: the detector learned each affordance under
+    its own label only, so ``grasp`` is seen for grasp but unseen when a goal file scores it as pourable."""
+    return phrase == affordance and affordance in AFFORDANCES
+
+
 def load_goal_file(path: str | Path) -> list[Goal]:
-    """Goals from a file: JSON ``{"phrase": "affordance", ...}`` or lines ``phrase: affordance``."""
+    """Goals from a file: JSON ``{"phrase": "affordance", ...}`` or lines ``phrase: affordance``.
+
+    Read as UTF-8 (a byte-order mark is dropped); one phrase may stand for several affordances
+    (one goal each), but the same (phrase, affordance) twice, or a phrase twice in JSON, is an error.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"goal file not found: {path}")
-    text = path.read_text().strip()
+    try:
+        text = path.read_text(encoding="utf-8-sig").strip()
+    except UnicodeDecodeError as err:
+        raise ValueError(f"goal file {path} is not UTF-8 text ({err}); save it as UTF-8") from None
     if not text:
         raise ValueError(f"goal file {path} is empty")
     pairs: list[tuple[str, str]] = []
+    where: list[str] = []
     if text.startswith("{"):
         try:
-            mapping = json.loads(text)
+            items = json.loads(text, object_pairs_hook=list)
         except json.JSONDecodeError as err:
             raise ValueError(f"goal file {path}: bad JSON ({err})") from None
-        pairs = list(mapping.items())
+        if not isinstance(items, list) or not all(isinstance(a, str) for _, a in items):
+            raise ValueError(f"goal file {path}: expected a JSON object of phrase: affordance strings")
+        phrases = [p for p, _ in items]
+        for p in phrases:
+            if phrases.count(p) > 1:
+                raise ValueError(f"goal file {path}: phrase {p!r} is given {phrases.count(p)} times (a JSON "
+                                 f"object keeps only the last); write one 'phrase: affordance' line per goal instead")
+        pairs = list(items)
+        where = [f"phrase {p!r}" for p in phrases]
     else:
         for n, line in enumerate(text.splitlines(), 1):
             line = line.strip()
@@ -65,11 +87,20 @@ def load_goal_file(path: str | Path) -> list[Goal]:
             if ":" not in line:
                 raise ValueError(f"goal file {path}, line {n}: expected 'phrase: affordance', got {line!r}")
             phrase, aff = (s.strip() for s in line.rsplit(":", 1))
+            if (phrase, aff) in pairs:
+                first = where[pairs.index((phrase, aff))]
+                raise ValueError(f"goal file {path}, line {n}: {phrase!r}: {aff} repeats {first}")
             pairs.append((phrase, aff))
+            where.append(f"line {n}")
     if not pairs:
         raise ValueError(f"goal file {path} holds no goals")
-    seen_words = set(AFFORDANCES)
-    return [Goal(p, a, p in seen_words) for p, a in pairs]
+    goals = []
+    for (p, a), at in zip(pairs, where):
+        try:
+            goals.append(Goal(p, a, is_seen(p, a)))
+        except ValueError as err:
+            raise ValueError(f"goal file {path}, {at}: {err}") from None
+    return goals
 
 
 def resolve_goal_set(goal_set: str | list[Goal] | list[tuple[str, str]]) -> list[Goal]:
@@ -101,7 +132,7 @@ def _as_goal(item: Goal | tuple[str, str] | str) -> Goal:
                          f"e.g. ({item!r}, 'grasp')")
     if not isinstance(item, (tuple, list)) or len(item) != 2 or not all(isinstance(v, str) for v in item):
         raise ValueError(f"a goal must be a training word or a (phrase, affordance) pair of strings, got {item!r}")
-    return Goal(item[0], item[1], item[0] in AFFORDANCES)
+    return Goal(item[0], item[1], is_seen(item[0], item[1]))
 
 
 UNREACHABLE: frozenset[tuple[str, str]] = frozenset({("Hat", "wear"), ("Microwave", "contain")})

@@ -131,3 +131,33 @@ def test_grasp_never_draws_a_bowl_body_touch_still_does():
     touch = gym.make("OpenADTouch-v0", perception="oracle").unwrapped
     assert "Bowl" in {c for c, g in [touch.sampler.choose_goal(np.random.default_rng(s), {"goal": "wrap_grasp"})
                                      for s in range(40)]}
+
+
+def test_one_phrase_for_two_affordances_is_seen_only_for_its_own(tmp_path):
+    t = tmp_path / "g.txt"
+    t.write_text("grasp: grasp\ngrasp: pourable\ngrab: grasp\n")
+    goals = load_goal_file(t)
+    assert [(g.phrase, g.affordance, g.seen) for g in goals] == [
+        ("grasp", "grasp", True), ("grasp", "pourable", False), ("grab", "grasp", False)]
+    assert resolve_goal_set([("grasp", "pourable"), ("grasp", "grasp")])[0].seen is False
+    twice = tmp_path / "twice.txt"
+    twice.write_text("grasp: grasp\n# again\ngrasp : grasp\n")
+    with pytest.raises(ValueError, match=r"twice.txt, line 3: 'grasp': grasp repeats line 1"):
+        load_goal_file(twice)
+    j = tmp_path / "g.json"
+    j.write_text('{"grasp": "grasp", "grasp": "pourable"}')  # json.loads alone keeps only the last
+    with pytest.raises(ValueError, match=r"g.json: phrase 'grasp' is given 2 times"):
+        load_goal_file(j)
+
+
+def test_goal_file_encodings(tmp_path):
+    bom = tmp_path / "bom.txt"
+    bom.write_bytes("grasp: grasp\nhold the mug: grasp\n".encode("utf-8-sig"))
+    assert [(g.phrase, g.seen) for g in load_goal_file(bom)] == [("grasp", True), ("hold the mug", False)]
+    bom_json = tmp_path / "bom.json"
+    bom_json.write_bytes(json.dumps({"press": "press"}).encode("utf-8-sig"))
+    assert [(g.phrase, g.seen) for g in load_goal_file(bom_json)] == [("press", True)]
+    latin = tmp_path / "latin.txt"
+    latin.write_bytes("tenir la tasse à l'anse: grasp\n".encode("latin-1"))
+    with pytest.raises(ValueError, match=r"goal file .*latin.txt is not UTF-8 text"):
+        load_goal_file(latin)
