@@ -299,6 +299,20 @@ def _ensure_namespaces(root: Path, dataset_id: str) -> None:
             write_json(marker, {})
 
 
+def check_folder_path(path: Path | str, what: str) -> None:
+    """Refuse, naming it, a folder that cannot be made at ``path`` (``what`` says which argument):
+    ``path`` is a file (FileExistsError), or the nearest of its parents that exists is one
+    (NotADirectoryError). Called before any episode runs or any training starts."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise FileExistsError(f"{what} {path} is a file, not a folder")
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise NotADirectoryError(f"{what} {path}: {parent} is a file, not a folder")
+
+
 def _requirements() -> list[str]:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -332,6 +346,8 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                               "or use arrow / parquet") from None
     dataset_id, root = s.resolved_id, s.resolved_root
     final = root / dataset_id
+    check_folder_path(root, "--root")
+    check_folder_path(final, f"dataset {dataset_id} (--dataset-id) at")
     if final.exists() and not s.overwrite:
         raise FileExistsError(f"dataset {dataset_id} already exists at {final}; pass --overwrite to "
                               f"replace it, or another --dataset-id")
@@ -425,6 +441,9 @@ def dataset_data_path(dataset: str | Path, root: Path | None = None) -> Path:
         if (candidate / "metadata.json").is_file():
             return candidate
     where = Path(root) if root is not None else default_root()
+    if where.exists() and not where.is_dir():
+        raise NotADirectoryError(f"--root {where} is a file, not a folder of datasets (looking for dataset "
+                                 f"{str(dataset)!r})")
     by_id = where / str(dataset) / "data"
     if (by_id / "metadata.json").is_file():
         return by_id

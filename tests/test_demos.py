@@ -269,3 +269,25 @@ def test_cli_collects_and_reports_errors(tmp_path, capsys):
     assert main(["demos", "collect", "--env", ENV, "--episodes", "1", "--perception", "oracle",
                  "--root", str(tmp_path), "--dataset-id", "test/one-v0"]) == 2
     assert "already exists" in capsys.readouterr().err
+
+
+def _no_episode(env):
+    pytest.fail("an episode ran before the bad path was refused")
+
+
+def test_a_root_or_namespace_that_is_a_file_is_refused_by_name_before_any_episode(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    with pytest.raises(FileExistsError, match=f"--root {afile} is a file, not a folder"):
+        collect(_settings(afile), policy_factory=_no_episode)
+    with pytest.raises(NotADirectoryError, match=f"--root {afile}/sub: {afile} is a file"):
+        collect(_settings(afile / "sub"), policy_factory=_no_episode)
+    (tmp_path / "root").mkdir()
+    (tmp_path / "root" / "openad").write_text("")  # where the namespace folder goes
+    with pytest.raises(NotADirectoryError, match=f"dataset {ID} .*: {tmp_path}/root/openad is a file"):
+        collect(_settings(tmp_path / "root"), policy_factory=_no_episode)
+    assert afile.read_text() == "not a folder" and sorted(tmp_path.iterdir()) == [afile, tmp_path / "root"]
+    assert main(["demos", "collect", "--env", ENV, "--episodes", "1", "--root", str(afile), "--no-progress"]) == 2
+    assert f"--root {afile} is a file, not a folder" in capsys.readouterr().err
+    assert main(["demos", "info", "--dataset", ID, "--root", str(afile)]) == 2
+    assert f"--root {afile} is a file, not a folder of datasets" in capsys.readouterr().err
