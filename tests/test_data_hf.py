@@ -119,3 +119,16 @@ def test_missing_datasets_package_is_a_clear_error_and_writes_nothing(tmp_path, 
         build_dataset(_config(tmp_path / "x"))
     assert not (tmp_path / "x").exists()
     assert [p.name for p in tmp_path.iterdir()] == []
+
+
+@pytest.mark.parametrize("n, empty", [(1, "val, test"), (2, "val")])
+def test_too_few_shapes_for_every_split_is_refused_before_anything_is_written(tmp_path, capsys, n, empty):
+    with pytest.raises(ValueError, match=rf"--hf needs at least 3 shapes per category .* with {n}, split\(s\) {empty} "
+                                         r"would be empty"):
+        _config(tmp_path / "x", shapes_per_category=n)
+    out = tmp_path / "cli"
+    assert main(["data", "build", "--out", str(out), "--shapes-per-category", str(n), "--views", "0",
+                 "--categories", "Mug", "--points", "64", "--workers", "1", "--no-progress", "--hf"]) == 2
+    assert f"split(s) {empty} would be empty" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    assert build_dataset(_config(tmp_path / "pkl", shapes_per_category=n, hf=False))["counts"]["val"]["shapes"] == 0

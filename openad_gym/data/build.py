@@ -54,7 +54,7 @@ DEFAULT_FACTORY = "openad_gym.objects.registry:make_object"
 class BuildConfig:
     """What ``openad-gym data build`` makes. ``views=0`` writes full shapes only; ``hf=True`` also
     writes the clouds as a Hugging Face ``datasets`` folder (``DIR/hf``, Parquet; needs the
-    ``datasets`` extra)."""
+    ``datasets`` extra, and 3 shapes per category or more: an empty Parquet split does not load)."""
 
     out: Path
     shapes_per_category: int
@@ -87,6 +87,14 @@ class BuildConfig:
             check_category(c)
         if len(set(self.categories)) != len(self.categories):
             raise ValueError(f"categories repeat: {list(self.categories)}")
+        if self.hf:
+            empty = [s for s, k in split_counts(int(self.shapes_per_category)).items() if k == 0]
+            if empty:
+                need = next(n for n in range(1, 100) if all(split_counts(n).values()))
+                raise ValueError(
+                    f"--hf needs at least {need} shapes per category (one each for train, val and test): "
+                    f"with {self.shapes_per_category}, split(s) {', '.join(empty)} would be empty, and "
+                    f"datasets.load_dataset cannot read an empty Parquet split")
 
 
 def split_counts(n: int) -> dict[str, int]:

@@ -34,7 +34,7 @@ def add_commands(subparsers) -> None:
     b.add_argument("--workers", type=_positive, default=2, help="worker processes")
     b.add_argument("--hf", action="store_true",
                    help="also write OUT/hf, a Hugging Face datasets folder (Parquet; needs "
-                        "pip install 'openad-gym[datasets]')")
+                        "pip install 'openad-gym[datasets]' and --shapes-per-category >= 3)")
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=run_build)
 
