@@ -19,10 +19,12 @@ caller's, whether the env is made by ``gymnasium.make`` or by its class.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium
+import mujoco
 import numpy as np
 from gymnasium import spaces
 
@@ -75,6 +77,7 @@ class Episode:
     rest_height: float
     centre_local: np.ndarray
     truth: GroundTruthRegion
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (x, y, yaw) the object was placed at
     goal_embedding: np.ndarray | None = None
     reachable: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # truth indices
 
@@ -206,7 +209,9 @@ class OpenADBaseEnv(gymnasium.Env):
         fixed = "object_params" in options and "object_pose" in options
         tries = 1 if fixed or not self.cfg.reachable_goals else MAX_REDRAWS
         for attempt in range(tries):
-            episode = self._build_episode(self.sampler.draw(self.np_random, options))
+            draw = self.sampler.draw(self.np_random, options)  # a refused option raises here: nothing changed
+            self.episode = None  # the scene is rebuilt for the draw: the last episode cannot be stepped on
+            episode = self._build_episode(draw)
             pending = self.perceiver.prepare(capture_object(self.scene, episode.obj, self.cfg.zoom_resolution),
                                              episode.perception_goal(), must_score=attempt == tries - 1)
             if pending.observable:
@@ -258,7 +263,7 @@ class OpenADBaseEnv(gymnasium.Env):
         truth = GroundTruthRegion.build(obj, draw.goal.affordance, np.random.default_rng(draw.truth_seed))
         return Episode(
             category=draw.category, goal=draw.goal, obj=obj, rest_pos=obj_pos, rest_height=float(obj_pos[2]),
-            centre_local=(np.asarray(lo) + np.asarray(hi)) / 2.0, truth=truth,
+            centre_local=(np.asarray(lo) + np.asarray(hi)) / 2.0, truth=truth, pose=(float(x), float(y), float(yaw)),
             reachable=truth.reachable(scene.model, scene.data, scene.object_geom_ids, obj_pos, obj_mat),
         )
 
@@ -413,3 +418,35 @@ class OpenADBaseEnv(gymnasium.Env):
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of the object."""
         return self.scene.object_frame()
+
+
+def _mend_passive_checker() -> None:
+    """Keep Gymnasium's env checker working after a refused first reset of these envs.
+
+    ``gymnasium.make`` wraps the env in ``PassiveEnvChecker``, which (Gymnasium 1.x) marks its
+    first reset checked *before* it calls the env; when that reset raises (a refused option, e.g.
+    an unreachable goal), it never holds the reset's observation, and its first step then fails
+    inside Gymnasium with ``cannot unpack non-iterable NoneType``, whatever the later resets. Here
+    a first reset of an OpenAD env that raised leaves the checker unchecked, so the next reset is
+    the one it checks; the error itself goes on unchanged. Other envs' checkers are left as they are.
+    """
+    checker = gymnasium.wrappers.PassiveEnvChecker
+    original = checker.reset
+    if getattr(original, "_openad_mended", False):
+        return
+
+    @functools.wraps(original)
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        first = getattr(self, "checked_reset", True) is False
+        try:
+            return original(self, seed=seed, options=options)
+        except BaseException:
+            if first and isinstance(self.unwrapped, OpenADBaseEnv):
+                self.checked_reset = False
+            raise
+
+    reset._openad_mended = True
+    checker.reset = reset
+
+
+_mend_passive_checker()

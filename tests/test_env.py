@@ -124,9 +124,7 @@ def test_bad_input_is_a_clear_error():
         env.reset(seed=0, options={"category": "Mug", "goal": "cut"})
     with pytest.raises(ValueError, match="unknown reset option 'colour'"):
         env.reset(seed=0, options={"colour": "red"})
-    env.close()
-    env = make()  # a fresh env (Gymnasium's checker wrapper keeps state from the failed resets)
-    env.reset(seed=0)
+    env.reset(seed=0)  # the same env: refused resets leave it (and Gymnasium's checker) working
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.array([np.nan, 0, 0, 0]))
     with pytest.raises(ValueError, match="shape"):
@@ -140,6 +138,58 @@ def test_bad_input_is_a_clear_error():
         make(obsmode="state")
     with pytest.raises(ValueError, match="unknown category"):
         make(categories=("Mug", "Teapot"))
+
+
+@pytest.mark.parametrize("env_id", ["OpenADTouch-v0", "OpenADGrasp-v0"])
+def test_refused_first_reset_leaves_the_env_checker_working(env_id):
+    """Gymnasium's PassiveEnvChecker marks its first reset checked before calling the env: a refused
+    first reset used to break every later step (``cannot unpack non-iterable NoneType``)."""
+    from gymnasium.wrappers import PassiveEnvChecker
+
+    bad = {"category": "Hat", "goal": "wear"}  # unreachable for Touch, no Grasp goal
+    bare = make(env_id, disable_env_checker=True)
+    with pytest.raises(ValueError) as bare_err:
+        bare.reset(seed=0, options=bad)
+    bare.close()
+    env = make(env_id)
+    checker = env
+    while not isinstance(checker, PassiveEnvChecker):
+        checker = checker.env
+    for _ in range(2):  # refused twice in a row: the same message as without the checker
+        with pytest.raises(ValueError) as err:
+            env.reset(seed=0, options=bad)
+        assert str(err.value) == str(bare_err.value)
+    obs, info = env.reset(seed=0)
+    assert checker.checked_reset and checker._previous_data is not None  # this reset was the checked one
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert env.observation_space.contains(obs) and np.isfinite(reward)
+    assert checker.checked_step
+    env.close()
+
+
+def test_reset_that_fails_after_the_rebuild_leaves_no_episode_to_step(monkeypatch):
+    """A reset that raises once the scene was rebuilt for its draw leaves no stale episode behind."""
+    import openad_gym.envs.base as base
+
+    env = make()
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    capture = base.capture_object
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("camera unplugged")
+
+    monkeypatch.setattr(base, "capture_object", broken)
+    with pytest.raises(RuntimeError, match="camera unplugged"):
+        env.reset(seed=1)
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+        env.step(np.zeros(4, np.float32))
+    monkeypatch.setattr(base, "capture_object", capture)
+    obs, _ = env.reset(seed=1)
+    obs, *_ = env.step(np.zeros(4, np.float32))
+    assert env.observation_space.contains(obs)
+    env.close()
 
 
 def test_missing_checkpoint_says_how_to_get_one(tmp_path):
