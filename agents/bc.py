@@ -102,10 +102,14 @@ class DemoArrays:
 
 def demo_arrays(*datasets: Any) -> DemoArrays:
     """Every step of ``datasets`` (MinariDatasets; several: one after the other, episodes numbered
-    on across them): obs ``t`` (of ``T + 1``), action, reward ``t``."""
+    on across them): obs ``t`` (of ``T + 1``), action, reward ``t``. Each episode is read and
+    checked against its metadata (:func:`agents.demos.read_episodes`: a damaged one is a
+    ValueError naming it)."""
+    from openad_gym.agents.demos import read_episodes
+
     obs_parts: list[Any] = []
     actions, rewards, episode = [], [], []
-    episodes = (ep for d in datasets for ep in d.iterate_episodes())
+    episodes = (ep for d in datasets for ep in read_episodes(d))
     for i, ep in enumerate(episodes):
         n = len(ep.rewards)
         if isinstance(ep.observations, dict):

@@ -46,7 +46,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -452,16 +452,97 @@ def dataset_data_path(dataset: str | Path, root: Path | None = None) -> Path:
 
 
 def load_demos(dataset: str | Path, root: Path | None = None) -> Any:
-    """The :class:`minari.MinariDataset` of an id (in ``root``) or a path (no download, ever)."""
+    """The :class:`minari.MinariDataset` of an id (in ``root``) or a path (no download, ever).
+
+    Its metadata must parse and every episode it counts must have its files
+    (:func:`check_episode_files`); the episodes' data is read later (:func:`read_episodes`).
+    """
     require_minari()
     from minari import MinariDataset
 
-    return MinariDataset(dataset_data_path(dataset, root))
+    data = dataset_data_path(dataset, root)
+    try:
+        ds = MinariDataset(data)
+    except (ValueError, KeyError, TypeError, AssertionError) as err:  # a JSONDecodeError is a ValueError
+        raise ValueError(f"dataset {str(dataset)!r}: cannot read its metadata {data / 'metadata.json'} "
+                         f"({type(err).__name__}: {err})") from err
+    check_episode_files(ds)
+    return ds
+
+
+def _data_format(dataset: Any) -> str:
+    return str(getattr(dataset.storage, "FORMAT", "") or dataset.storage.metadata.get("data_format", ""))
+
+
+def check_episode_files(dataset: Any) -> None:
+    """Every episode ``dataset``'s metadata counts has its folder, ``metadata.json`` and a data
+    file (Arrow / Parquet; HDF5: the one data file), else a FileNotFoundError naming the dataset,
+    the episode and the missing file. Only looks for the files (:func:`read_episodes` reads them)."""
+    data, fmt, n = Path(dataset.storage.data_path), _data_format(dataset), len(dataset.episode_indices)
+    if fmt == "hdf5":
+        from minari.dataset._storages.hdf5_storage import _MAIN_FILE_NAME
+
+        if not (data / _MAIN_FILE_NAME).is_file():
+            raise FileNotFoundError(f"dataset {dataset.id} ({data}) is damaged: its data file "
+                                    f"{data / _MAIN_FILE_NAME} is missing")
+        return
+    for i in dataset.episode_indices:
+        folder = data / str(i)
+        if not folder.is_dir():
+            missing = f"its folder {folder} is missing"
+        elif not (folder / "metadata.json").is_file():
+            missing = f"its metadata file {folder / 'metadata.json'} is missing"
+        elif not any(folder.glob(f"*.{fmt}")):
+            missing = f"its folder {folder} holds no .{fmt} data file"
+        else:
+            continue
+        raise FileNotFoundError(f"dataset {dataset.id} ({data}) is damaged: episode {i} (of the {n} its "
+                                f"metadata counts) is missing: {missing}")
+
+
+def read_episodes(dataset: Any) -> Iterator[Any]:
+    """Each episode of ``dataset`` (a :class:`minari.EpisodeData`), read one at a time and checked.
+
+    An episode whose data does not read (a truncated or corrupt file) or disagrees with its
+    metadata (``T`` rewards, actions, terminations, truncations, ``T + 1`` observations) is a
+    ValueError naming the dataset, the episode and its files: a damaged dataset never passes
+    for a smaller one.
+    """
+    data, fmt = Path(dataset.storage.data_path), _data_format(dataset)
+    for i, meta in zip(dataset.episode_indices, episode_metadata(dataset)):
+        where = data / str(i) if fmt != "hdf5" else data
+        try:
+            ep = next(iter(dataset.iterate_episodes([i])))
+        except Exception as err:  # pyarrow / h5py / Minari's decoding: the file is not what the metadata says
+            raise ValueError(f"dataset {dataset.id}: episode {i} cannot be read ({where}): "
+                             f"{type(err).__name__}: {err}") from err
+        steps = meta.get("total_steps")
+        obs = ep.observations if isinstance(ep.observations, dict) else {"": ep.observations}
+        found = {"rewards": len(ep.rewards), "actions": len(ep.actions), "terminations": len(ep.terminations),
+                 "truncations": len(ep.truncations),
+                 **{f"observations{'.' + k if k else ''}": len(v) for k, v in obs.items()}}
+        expected = {k: steps + 1 if k.startswith("observations") else steps for k in found} if isinstance(
+            steps, int) else {}
+        wrong = [f"{n} {k} (expected {expected.get(k)})" for k, n in found.items() if n != expected.get(k)]
+        if wrong:
+            raise ValueError(f"dataset {dataset.id}: episode {i} ({where}) is damaged: its metadata says "
+                             f"total_steps={steps!r}, its data holds {', '.join(wrong)}")
+        yield ep
 
 
 def episode_metadata(dataset: Any) -> list[dict[str, Any]]:
-    """Per episode of ``dataset``: seed, reset options, goal, affordance, category, success, ..."""
-    return list(dataset.storage.get_episode_metadata(dataset.episode_indices))
+    """Per episode of ``dataset``: seed, reset options, goal, affordance, category, success, ...
+
+    An episode metadata file that does not parse is a ValueError naming the dataset and episode.
+    """
+    out = []
+    for i in dataset.episode_indices:
+        try:
+            out.extend(dataset.storage.get_episode_metadata([i]))
+        except (OSError, ValueError, KeyError) as err:  # a JSONDecodeError is a ValueError
+            raise ValueError(f"dataset {dataset.id}: the metadata of episode {i} cannot be read "
+                             f"({dataset.storage.data_path}): {type(err).__name__}: {err}") from err
+    return out
 
 
 def dataset_env(dataset: Any) -> tuple[str, dict[str, Any]]:
@@ -535,11 +616,15 @@ def _info(args: argparse.Namespace) -> int:
     ds = load_demos(args.dataset, args.root)
     metas = episode_metadata(ds)
     env_id, kwargs = dataset_env(ds)
+    steps = sum(len(ep) for ep in read_episodes(ds))  # every episode read: a damaged one is an error
+    if steps != ds.storage.total_steps:
+        raise ValueError(f"dataset {ds.id} ({ds.storage.data_path}): its metadata says {ds.storage.total_steps} "
+                         f"steps, its {ds.total_episodes} episodes hold {steps}")
     goals: dict[str, int] = {}
     for m in metas:
         goals[m.get("goal", "?")] = goals.get(m.get("goal", "?"), 0) + 1
     ok = sum(bool(m.get("success")) for m in metas)
-    print(f"{ds.id}: {ds.total_episodes} episodes, {ds.total_steps} steps, {ok} successful; env {env_id} {kwargs}")
+    print(f"{ds.id}: {ds.total_episodes} episodes, {steps} steps, {ok} successful; env {env_id} {kwargs}")
     print("goals: " + ", ".join(f"{g} {n}" for g, n in sorted(goals.items())))
     print(f"data: {ds.storage.data_path}")
     return 0

@@ -291,3 +291,66 @@ def test_a_root_or_namespace_that_is_a_file_is_refused_by_name_before_any_episod
     assert f"--root {afile} is a file, not a folder" in capsys.readouterr().err
     assert main(["demos", "info", "--dataset", ID, "--root", str(afile)]) == 2
     assert f"--root {afile} is a file, not a folder of datasets" in capsys.readouterr().err
+
+
+def _copy_dataset(collected, tmp_path: Path) -> Path:
+    """A copy of the module's 3-episode dataset (its ``data`` folder), to damage."""
+    import shutil
+
+    root, _ = collected
+    shutil.copytree(root, tmp_path / "root")
+    return tmp_path / "root" / ID / "data"
+
+
+def test_info_reads_every_episode_and_names_a_truncated_or_short_one(collected, tmp_path, capsys):
+    import pyarrow as pa
+
+    from openad_gym.agents.demos import read_episodes
+
+    data = _copy_dataset(collected, tmp_path)
+    root = tmp_path / "root"
+    assert main(["demos", "info", "--dataset", ID, "--root", str(root)]) == 0
+    assert f"{ID}: {EPISODES} episodes" in capsys.readouterr().out
+    part = data / "1" / "part-0.arrow"
+    part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])  # a truncated copy, a full disk
+    assert main(["demos", "info", "--dataset", ID, "--root", str(root)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and f"dataset {ID}: episode 1 cannot be read ({data / '1'})" in captured.err
+    with pytest.raises(ValueError, match="episode 1 cannot be read.*Not an Arrow file"):
+        list(read_episodes(load_demos(ID, root)))
+    part.write_bytes((collected[0] / ID / "data" / "1" / "part-0.arrow").read_bytes())  # episode 1 whole again
+    short = data / "2" / "part-0.arrow"
+    table = pa.ipc.open_file(pa.memory_map(str(short))).read_all()
+    with pa.ipc.new_file(str(short) + ".new", table.schema) as writer:
+        writer.write_table(table.slice(0, 5))  # episode 2 parses, but has 4 steps where its metadata says more
+    Path(str(short) + ".new").replace(short)
+    steps = episode_metadata(load_demos(ID, root))[2]["total_steps"]
+    with pytest.raises(ValueError, match=rf"episode 2 \(.*data/2\) is damaged: its metadata says "
+                                         rf"total_steps={steps}, its data holds 4 rewards \(expected {steps}\)"):
+        list(read_episodes(load_demos(ID, root)))
+    assert main(["demos", "info", "--dataset", ID, "--root", str(root)]) == 2
+    assert "episode 2" in capsys.readouterr().err
+    (data / "0" / "metadata.json").write_text("{")
+    with pytest.raises(ValueError, match=f"dataset {ID}: the metadata of episode 0 cannot be read"):
+        episode_metadata(load_demos(ID, root))
+
+
+def test_a_missing_episode_folder_or_file_is_named_with_its_dataset(collected, tmp_path, capsys):
+    import shutil
+
+    data = _copy_dataset(collected, tmp_path)
+    root = tmp_path / "root"
+    (data / "2" / "part-0.arrow").unlink()
+    with pytest.raises(FileNotFoundError, match=rf"dataset {ID} \(.*\) is damaged: episode 2 \(of the 3 its "
+                                                rf"metadata counts\) is missing: its folder .*/2 holds no .arrow"):
+        load_demos(ID, root)
+    (data / "1" / "metadata.json").unlink()
+    with pytest.raises(FileNotFoundError, match=r"episode 1 .* its metadata file .*/1/metadata.json is missing"):
+        load_demos(data)
+    shutil.rmtree(data / "1")
+    for argv in (["info", "--dataset", ID, "--root", str(root)],
+                 ["bc", "--dataset", ID, "--root", str(root), "--out", str(tmp_path / "bc"), "--no-progress"]):
+        assert main(["demos", *argv]) == 2
+        assert f"dataset {ID} ({data}) is damaged: episode 1 (of the 3 its metadata counts) is missing: its folder " \
+               f"{data / '1'} is missing" in capsys.readouterr().err
+    assert not (tmp_path / "bc").exists()
