@@ -11,7 +11,9 @@ Every policy has ``name``, ``reset(env, obs, info)`` (called after each ``env.re
     obs, reward, terminated, truncated, info = env.step(policy.act(obs))
 
 A trained policy is refused (ValueError naming the keyword, the policy's value and the env's) in
-an env whose id or task keywords differ from its ``policy.json`` (``policy_io.check_env_matches``).
+an env whose id or task keywords differ from its ``policy.json`` (``policy_io.check_env_matches``),
+and so is a folder whose ``policy.json`` is missing, lacks ``env_id`` / ``env_kwargs``, or says it
+normalised observations while its ``vecnormalize.pkl`` is missing (``policy_io.check_policy_folder``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ import numpy as np
 from gymnasium import spaces
 
 from openad_gym.agents.config import algo_class
-from openad_gym.agents.policy_io import MODEL_FILE, check_env_matches, load_vecnormalize, read_meta, resolve_policy_dir
+from openad_gym.agents.policy_io import (MODEL_FILE, check_env_matches, check_policy_folder, load_vecnormalize,
+                                         read_meta, resolve_policy_dir)
 
 POLICY_SPECS = ("default", "scripted", "ground-truth", "random")
 """The named ``--policy`` values; anything else is a policy folder (``default`` is the shipped one)."""
@@ -68,19 +71,23 @@ class RandomPolicy:
 
 
 class SB3Policy:
-    """A trained policy folder (model + normalisation statistics), acting deterministically."""
+    """A trained policy folder (model + normalisation statistics), acting deterministically.
+
+    The folder must pass :func:`~openad_gym.agents.policy_io.check_policy_folder` (a ``policy.json``
+    naming its env, and the ``vecnormalize.pkl`` it says it needs).
+    """
 
     def __init__(self, path: Path | str, observation_space: spaces.Space | None = None,
                  label: str | None = None, action_space: spaces.Space | None = None):
         self.path = resolve_policy_dir(path)
-        self.meta = read_meta(self.path)
+        self.meta = check_policy_folder(self.path)
         algo = str(self.meta.get("algo", "ppo")).lower()
         try:
             cls = algo_class(algo)
         except ValueError as err:
             raise ValueError(f"policy {self.path}: {err} (in policy.json)") from None
         self.model = cls.load(str(self.path / MODEL_FILE), device="cpu")
-        self.vecnorm = load_vecnormalize(self.path)
+        self.vecnorm = load_vecnormalize(self.path, self.meta)
         self.name = label or f"{algo}:{self.path}"
         if observation_space is not None:
             check_same_space(self.model.observation_space, observation_space, self.path)
@@ -158,13 +165,14 @@ def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool
                 f"no shipped policy for {env_id} (expected {path / MODEL_FILE}); train one with "
                 f"`openad-gym train --env {env_id}` and pass its folder to --policy"
             )
-        meta = read_meta(path)
+        meta = check_policy_folder(path)
         if not force:
             check_env_matches(meta, env, where=path)
         return SB3Policy(path, env.observation_space, label=f"shipped {how_trained(meta)} ({env_id})",
                          action_space=env.action_space)
+    meta = read_meta(resolve_policy_dir(spec), required=True)
     if not force:
-        check_env_matches(read_meta(resolve_policy_dir(spec)), env, where=spec)
+        check_env_matches(meta, env, where=spec)
     from openad_gym.agents.rllib_policy import RLlibPolicy, is_rllib_checkpoint
 
     if is_rllib_checkpoint(spec):  # openad-gym train --backend rllib

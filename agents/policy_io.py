@@ -5,9 +5,14 @@ and what ``assets/policies/<env id>/`` ships)::
 
     model.zip          the SB3 model (algorithm, network weights, spaces)
     vecnormalize.pkl   the observation / reward normalisation statistics (absent if not used)
-    policy.json        env id, algo, env keywords, timesteps trained, and any scores
+    policy.json        env id, algo, env keywords, normalisation, timesteps trained, and any scores
 
 Folders are written to a temporary sibling and moved into place, so a reader never sees half of one.
+
+Every ``policy.json`` names ``env_id`` and ``env_kwargs`` (:data:`REQUIRED_META_KEYS`):
+:func:`read_meta` refuses one without them, and one that is not valid JSON, naming the file. A
+folder whose ``policy.json`` says it normalised observations (``normalize``) is refused without
+its ``vecnormalize.pkl`` (:func:`load_vecnormalize`): it would act on raw observations.
 
 A policy runs only where it was trained: :func:`check_env_matches` compares a made env with its
 ``policy.json`` (env id, and every keyword outside :data:`EVALUATION_KEYWORDS`).
@@ -62,25 +67,89 @@ def resolve_policy_dir(path: Path | str) -> Path:
     raise FileNotFoundError(f"policy not found: {path} (expected a policy folder or a {MODEL_FILE})")
 
 
-def read_meta(directory: Path | str) -> dict[str, Any]:
-    """The ``policy.json`` of a policy folder (empty if it has none)."""
-    path = Path(directory) / META_FILE
+REQUIRED_META_KEYS = ("env_id", "env_kwargs")
+"""What every ``policy.json`` must name: the env a policy runs in is that id made with those keywords."""
+
+
+def read_meta(directory: Path | str, required: bool = False) -> dict[str, Any]:
+    """The ``policy.json`` of a policy folder (empty if it has none, unless ``required``).
+
+    A file that is not a JSON object, or that lacks a key of :data:`REQUIRED_META_KEYS`, is a
+    ValueError naming the folder, the file and the key.
+    """
+    directory = Path(directory)
+    path = directory / META_FILE
     if not path.is_file():
+        if required:
+            raise FileNotFoundError(f"policy folder {directory} has no {META_FILE} (the env id and env keywords "
+                                    f"it was trained with); a huggingface_sb3 folder gets one from "
+                                    f"`openad-gym policy import-hub`")
         return {}
-    with open(path) as f:
-        return json.load(f)
+    try:
+        meta = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"policy folder {directory}: {META_FILE} is not valid JSON ({err})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"policy folder {directory}: {META_FILE} holds a JSON {type(meta).__name__}, "
+                         f"not an object")
+    for key in REQUIRED_META_KEYS:
+        if key not in meta:
+            raise ValueError(f"policy folder {directory}: {META_FILE} has no {key!r} (every {META_FILE} names "
+                             f"{' and '.join(REQUIRED_META_KEYS)}, the env the policy was trained on; add the "
+                             f"values it was trained with)")
+    if not isinstance(meta["env_id"], str) or not meta["env_id"]:
+        raise ValueError(f"policy folder {directory}: {META_FILE} has env_id {meta['env_id']!r}, not an env id")
+    if not isinstance(meta["env_kwargs"], dict):
+        raise ValueError(f"policy folder {directory}: {META_FILE} has env_kwargs {meta['env_kwargs']!r}, "
+                         f"not a mapping of env keywords")
+    return meta
 
 
-def load_vecnormalize(directory: Path | str) -> Any | None:
-    """The saved ``VecNormalize`` of a policy folder, frozen for evaluation (None if there is none)."""
+def normalizes_obs(meta: dict[str, Any]) -> bool:
+    """Whether a ``policy.json`` says its policy was trained on normalised observations: a
+    ``normalize`` that is true or a mapping of VecNormalize keywords (``norm_obs`` defaults to true,
+    as in ``VecNormalize``)."""
+    norm = meta.get("normalize")
+    if isinstance(norm, dict):
+        return bool(norm) and bool(norm.get("norm_obs", True))
+    return norm is True
+
+
+def check_vecnormalize(directory: Path | str, meta: dict[str, Any]) -> None:
+    """Raise a FileNotFoundError naming ``vecnormalize.pkl`` when the folder lacks it but its
+    ``policy.json`` (``meta``) says the policy was trained on normalised observations."""
+    directory = Path(directory)
+    if normalizes_obs(meta) and not (directory / VECNORM_FILE).is_file():
+        raise FileNotFoundError(
+            f"policy folder {directory} has no {VECNORM_FILE}, but its {META_FILE} says it was trained on "
+            f"normalised observations (normalize: {meta['normalize']}); without those statistics it would act "
+            f"on raw observations. Copy the {VECNORM_FILE} saved beside its {MODEL_FILE}")
+
+
+def load_vecnormalize(directory: Path | str, meta: dict[str, Any] | None = None) -> Any | None:
+    """The saved ``VecNormalize`` of a policy folder, frozen for evaluation (None if there is none).
+
+    A folder whose ``policy.json`` (``meta``, read if not given) says it normalised observations
+    must hold the file (:func:`check_vecnormalize`).
+    """
     path = Path(directory) / VECNORM_FILE
     if not path.is_file():
+        check_vecnormalize(directory, read_meta(directory) if meta is None else meta)
         return None
     with open(path, "rb") as f:
         vecnorm = pickle.load(f)
     vecnorm.training = False
     vecnorm.norm_reward = False
     return vecnorm
+
+
+def check_policy_folder(directory: Path | str) -> dict[str, Any]:
+    """The ``policy.json`` of a policy folder that can run as it was trained: it has one, with
+    :data:`REQUIRED_META_KEYS`, and the ``vecnormalize.pkl`` it says it needs (errors name the
+    folder and the file)."""
+    meta = read_meta(directory, required=True)
+    check_vecnormalize(directory, meta)
+    return meta
 
 
 def same_value(a: Any, b: Any) -> bool:

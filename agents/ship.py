@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from openad_gym.agents.policies import how_trained, shipped_policy_dir
-from openad_gym.agents.policy_io import META_FILE, read_meta, resolve_policy_dir
+from openad_gym.agents.policy_io import META_FILE, check_policy_folder, resolve_policy_dir
 from openad_gym.atomic import atomic_dir, write_json, write_text
 
 
@@ -67,12 +67,19 @@ def overall_rows(summary_path: Path | str, goals: str, command: str = "") -> lis
 
 def ship_policy(policy: Path | str, env_id: str, run_dir: Path | str, evals: list[dict[str, Any]],
                 notes: str = "", dest: Path | None = None) -> Path:
-    """Copy ``policy`` to the shipped location of ``env_id`` with its card, atomically."""
+    """Copy ``policy`` to the shipped location of ``env_id`` with its card, atomically.
+
+    The folder must load as it was trained (``policy_io.check_policy_folder``: a ``policy.json``
+    with env id and env keywords, the ``vecnormalize.pkl`` it needs) and be a policy of ``env_id``.
+    """
     src = resolve_policy_dir(policy)
+    meta = check_policy_folder(src)
+    if meta["env_id"] != env_id:
+        raise ValueError(f"policy {src} was trained on {meta['env_id']} (its {META_FILE}), not {env_id}: "
+                         f"ship it as {meta['env_id']}")
     dest = Path(dest) if dest is not None else shipped_policy_dir(env_id)
     run_path = Path(run_dir) / "run.json"
     run = json.loads(run_path.read_text()) if run_path.is_file() else {}
-    meta = read_meta(src)
     with atomic_dir(dest) as tmp:
         for f in src.iterdir():
             if f.is_file():

@@ -11,7 +11,7 @@ import torch
 
 import openad_gym  # noqa: F401
 from openad_gym.agents.policies import load_policy, shipped_policy_dir
-from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, MODEL_FILE, read_meta, same_value
+from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, MODEL_FILE, check_policy_folder, read_meta, same_value
 from openad_gym.envs.registration import ENV_DEFAULTS, ENV_SPECS, GRASP_ID, TOUCH_ID
 
 torch.set_num_threads(1)
@@ -21,6 +21,17 @@ SHIPPED = sorted(p.name for p in shipped_policy_dir(TOUCH_ID).parent.iterdir() i
 
 def test_every_env_id_ships_a_policy():
     assert SHIPPED == sorted(ENV_SPECS)
+
+
+def test_every_policy_json_under_assets_loads_with_what_it_needs():
+    # every shipped folder (routes and baselines included, wherever one holds a policy.json) names
+    # its env id and env keywords and holds the vecnormalize.pkl its normalize entry asks for
+    assets = shipped_policy_dir(TOUCH_ID).parent.parent
+    found = sorted(assets.rglob("policy.json"))
+    assert {p.parent.name for p in found} >= set(SHIPPED), found
+    for path in found:
+        meta = check_policy_folder(path.parent)
+        assert meta["env_id"] in ENV_SPECS, path
 
 
 @pytest.mark.parametrize("env_id", SHIPPED)
