@@ -43,6 +43,10 @@ from openad_gym.agents.config import HYPERPARAMS_DIR, check_int
 
 _NOT_POLICY_KEYWORDS = ("perception", "detector", "render_mode")
 """Dataset env keywords a trained policy does not carry (perception is the evaluator's choice)."""
+DEFAULT_HOLDOUT = 0.1
+"""The share of episodes held out when ``--holdout`` is not given (none below :data:`DEFAULT_HOLDOUT_MIN`)."""
+DEFAULT_HOLDOUT_MIN = 5
+"""Below this many episodes the default holds none out (one held-out episode says little)."""
 
 
 @dataclass
@@ -57,7 +61,7 @@ class BCSettings:
     learning_rate: float = 1e-3  # Adam
     value_coef: float = 0.5      # weight of the critic's return regression (0: critic untouched)
     log_std_floor: float = math.log(0.2)
-    holdout: float = 0.1         # fraction of episodes held out for the reported held-out error
+    holdout: float | None = None  # share of episodes held out for the reported error (None: see holdout_episodes)
     max_grad_norm: float = 0.5
     seed: int = 0
     hyperparams_dir: Path = HYPERPARAMS_DIR
@@ -76,7 +80,8 @@ class BCSettings:
                 raise ValueError(f"{name} must be a number > {low}, got {value!r}")
         if isinstance(self.value_coef, bool) or not isinstance(self.value_coef, (int, float)) or self.value_coef < 0:
             raise ValueError(f"value_coef (--value-coef) must be a number >= 0, got {self.value_coef!r}")
-        if not isinstance(self.holdout, (int, float)) or not 0.0 <= self.holdout < 1.0:
+        if self.holdout is not None and (isinstance(self.holdout, bool) or not isinstance(self.holdout, (int, float))
+                                         or not 0.0 <= self.holdout < 1.0):
             raise ValueError(f"holdout (--holdout) must be a fraction in [0, 1), got {self.holdout!r}")
         if not isinstance(self.log_std_floor, (int, float)) or not math.isfinite(self.log_std_floor):
             raise ValueError(f"log_std_floor (--log-std-floor) must be a finite number, got {self.log_std_floor!r}")
@@ -191,9 +196,31 @@ def _policy_env_kwargs(env_id: str, dataset_kwargs: dict[str, Any], yaml_kwargs:
     return kwargs
 
 
-def _split(demos: DemoArrays, holdout: float, seed: int) -> tuple[DemoArrays, DemoArrays | None]:
-    """Hold out ``round(holdout * episodes)`` whole episodes (none with fewer than 5 episodes)."""
-    n_hold = int(round(holdout * demos.episodes)) if demos.episodes >= 5 else 0
+def holdout_episodes(holdout: float | None, episodes: int) -> int:
+    """How many of ``episodes`` whole episodes ``holdout`` holds out.
+
+    ``None`` (no ``--holdout``): :data:`DEFAULT_HOLDOUT` of them, none below
+    :data:`DEFAULT_HOLDOUT_MIN` episodes. A share given holds out ``round(holdout * episodes)``
+    at any count (0: none), and it must hold out at least one episode and leave at least one to
+    train on: else a ValueError naming the share and the counts, before any training.
+    """
+    if holdout is None:
+        return int(round(DEFAULT_HOLDOUT * episodes)) if episodes >= DEFAULT_HOLDOUT_MIN else 0
+    if holdout == 0:
+        return 0
+    n_hold = int(round(holdout * episodes))
+    if n_hold == 0:
+        raise ValueError(f"--holdout {holdout} of {episodes} episode{'s' * (episodes != 1)} holds out "
+                         f"round({holdout} x {episodes}) = 0, so there would be no held-out error to report: "
+                         f"give a larger share, or --holdout 0 to hold out none")
+    if n_hold >= episodes:
+        raise ValueError(f"--holdout {holdout} holds out {n_hold} of the {episodes} episodes, leaving none to "
+                         f"train on: give a smaller share, or --holdout 0 to hold out none")
+    return n_hold
+
+
+def _split(demos: DemoArrays, n_hold: int, seed: int) -> tuple[DemoArrays, DemoArrays | None]:
+    """Hold out ``n_hold`` whole episodes, drawn from ``seed`` (:func:`holdout_episodes`)."""
     if n_hold == 0:
         return demos, None
     held = np.random.default_rng(seed).choice(demos.episodes, size=n_hold, replace=False)
@@ -204,28 +231,33 @@ def _split(demos: DemoArrays, holdout: float, seed: int) -> tuple[DemoArrays, De
 def behaviour_clone(s: BCSettings) -> BCResult:
     """Clone the dataset ``s.dataset`` into the PPO policy of its env id; save it to ``s.out``.
 
-    Refused before any training: a bad setting (ValueError), an ``s.out`` that exists without
-    ``s.overwrite`` (FileExistsError), a dataset whose observation or action space is not the
-    env's under the dataset's keywords (ValueError).
+    Refused before any training: a bad setting (ValueError), an ``s.out`` that is a file or under
+    one, or that exists without ``s.overwrite`` (FileExistsError, NotADirectoryError), a damaged
+    dataset (FileNotFoundError, ValueError: :func:`agents.demos.load_demos`, :func:`demo_arrays`),
+    a ``s.holdout`` that leaves no episode on one side (ValueError: :func:`holdout_episodes`), a
+    dataset whose observation or action space is not the env's under the dataset's keywords
+    (ValueError).
     """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
     from tqdm import tqdm
 
-    from openad_gym.agents.demos import dataset_env, load_demos
+    from openad_gym.agents.demos import check_folder_path, dataset_env, load_demos
     from openad_gym.agents.extractors import default_policy_kwargs
     from openad_gym.agents.policies import check_same_space
     from openad_gym.agents.policy_io import save_policy
     from openad_gym.agents.train import TrainSettings, build_vec_env, machine_description, resolve_config
 
     out = Path(s.out)
+    check_folder_path(out, "--out")
     if out.exists() and not s.overwrite:
         raise FileExistsError(f"--out {out} already exists; pass --overwrite to replace it, or another --out")
     names = [s.dataset] if isinstance(s.dataset, (str, Path)) else list(s.dataset)
     if not names:
         raise ValueError("no dataset given (--dataset)")
     datasets = [load_demos(name, s.root) for name in names]
+    n_hold = holdout_episodes(s.holdout, sum(len(d.episode_indices) for d in datasets))
     dataset = datasets[0]
     env_id, dataset_kwargs = dataset_env(dataset)
     for other in datasets[1:]:  # one env configuration: the clone is made for one
@@ -239,7 +271,7 @@ def behaviour_clone(s: BCSettings) -> BCResult:
     cfg.env_kwargs = env_kwargs
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
     demos = demo_arrays(*datasets)
-    train_part, held_part = _split(demos, s.holdout, s.seed)
+    train_part, held_part = _split(demos, n_hold, s.seed)
 
     threads_before = torch.get_num_threads()
     torch.set_num_threads(s.torch_threads)
@@ -320,7 +352,7 @@ def behaviour_clone(s: BCSettings) -> BCResult:
             "dataset_path": (str(dataset.storage.data_path) if len(datasets) == 1
                              else [str(d.storage.data_path) for d in datasets]),
             "dataset_perception": dataset_kwargs.get("perception"),
-            "episodes": demos.episodes, "train_episodes": train_part.episodes,
+            "episodes": demos.episodes, "holdout": s.holdout, "train_episodes": train_part.episodes,
             "held_out_episodes": held_part.episodes if held_part is not None else 0,
             "train_steps": int(n), "steps": s.steps, "batch_size": s.batch_size, "learning_rate": s.learning_rate,
             "value_coef": s.value_coef, "log_std_floor": s.log_std_floor, "seed": s.seed,
@@ -351,7 +383,9 @@ def add_bc_command(gsub: argparse._SubParsersAction) -> None:
     b.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
     b.add_argument("--value-coef", type=float, default=0.5, help="weight of the critic's return fit (0: off)")
     b.add_argument("--log-std-floor", type=float, default=math.log(0.2), help="lower bound of the policy's log std")
-    b.add_argument("--holdout", type=float, default=0.1, help="fraction of episodes held out for the report")
+    b.add_argument("--holdout", type=float, default=None,
+                   help=f"share of episodes held out for the reported error (default {DEFAULT_HOLDOUT}, none "
+                        f"below {DEFAULT_HOLDOUT_MIN} episodes; 0: none)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--hyperparams", type=Path, default=None, help="zoo hyperparameter file or folder (default: shipped)")
     b.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
@@ -373,6 +407,9 @@ def _bc(args: argparse.Namespace) -> int:
             b, a = m["before"][part], m["after"][part]
             print(f"{part}: nll {b['nll']:.3f} -> {a['nll']:.3f}, action MSE {b['action_mse']:.4f} -> "
                   f"{a['action_mse']:.4f}, value MSE {b['value_mse']:.3f} -> {a['value_mse']:.3f}")
+    if not m["held_out_episodes"] and args.holdout is None:
+        print(f"held_out: none ({m['episodes']} episodes; without --holdout none are held out below "
+              f"{DEFAULT_HOLDOUT_MIN})")
     print(f"cloned {m['train_steps']} steps of {m['train_episodes']} episodes in {result.wall_s:.0f} s; "
           f"policy {result.out} (evaluate: openad-gym evaluate --env {result.env_id} --policy {result.out}; "
           f"fine-tune: openad-gym train --env {result.env_id} --resume {result.out} --out RUN)")

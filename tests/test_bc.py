@@ -176,3 +176,39 @@ def test_dagger_collects_the_clones_episodes_with_the_planners_labels_and_clones
     assert "DAgger" in ds.storage.metadata["description"]
     again = _bc(demos, tmp_path / "again", dataset=[ID, "openad/touch-dagger-v0"], steps=5, holdout=0.0)
     assert again.metrics["episodes"] == 3 + 2
+
+
+def _no_training(*args, **kwargs):
+    pytest.fail("a model was built before the bad setting was refused")
+
+
+def test_a_holdout_share_is_honoured_at_any_count_or_refused_by_name_before_training(demos, tmp_path, monkeypatch,
+                                                                                    capsys):
+    root, hp = demos  # 3 episodes
+    held = _bc(demos, tmp_path / "half", holdout=0.5, steps=5)  # round(1.5) = 2 held out, 1 to train on
+    m = held.metrics
+    assert (m["episodes"], m["train_episodes"], m["held_out_episodes"]) == (3, 1, 2) and "held_out" in m["after"]
+    assert _bc(demos, tmp_path / "default", steps=1).metrics["held_out_episodes"] == 0  # the default: none below 5
+    monkeypatch.setattr("stable_baselines3.PPO", _no_training)
+    with pytest.raises(ValueError, match=r"--holdout 0.9 holds out 3 of the 3 episodes, leaving none to train on"):
+        _bc(demos, tmp_path / "all", holdout=0.9)
+    with pytest.raises(ValueError, match=r"--holdout 0.1 of 3 episodes holds out round\(0.1 x 3\) = 0"):
+        _bc(demos, tmp_path / "none", holdout=0.1)
+    args = ["demos", "bc", "--dataset", ID, "--root", str(root), "--hyperparams", str(hp), "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "cli"), "--holdout", "0.9"]) == 2
+    assert "--holdout 0.9 holds out 3 of the 3 episodes" in capsys.readouterr().err
+    assert not any(p.name in ("all", "none", "cli") for p in tmp_path.iterdir())
+    monkeypatch.undo()
+    assert main([*args, "--out", str(tmp_path / "cli"), "--steps", "1"]) == 0
+    assert "held_out: none (3 episodes; without --holdout none are held out below 5)" in capsys.readouterr().out
+
+
+def test_an_out_that_is_a_file_or_under_one_is_refused_before_training(demos, tmp_path, monkeypatch):
+    monkeypatch.setattr("stable_baselines3.PPO", _no_training)
+    afile = tmp_path / "afile"
+    afile.write_text("not a policy")
+    with pytest.raises(FileExistsError, match=f"--out {afile} is a file, not a folder"):
+        _bc(demos, afile, overwrite=True)
+    with pytest.raises(NotADirectoryError, match=f"--out {afile}/bc: {afile} is a file, not a folder"):
+        _bc(demos, afile / "bc")
+    assert afile.read_text() == "not a policy" and sorted(tmp_path.iterdir()) == [afile]
