@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +60,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--goals", default="train", help="train | synonyms | all | goal file")
     e.add_argument("--episodes", type=int, default=100)
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--perception", default="detector", help="detector, oracle or detector,oracle")
-    e.add_argument("--out", type=Path, default=None, help="report folder (JSON, CSV, PNG, videos)")
+    e.add_argument("--perception", default="detector", help="detector, oracle or detector,oracle (each once)")
+    e.add_argument("--out", type=Path, default=None,
+                   help="report folder (JSON, CSV, PNG, videos); must be new or empty unless --overwrite")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace an --out that holds files (an earlier report) as a whole")
     e.add_argument("--video", type=int, default=0, help="record the first K episodes")
     e.add_argument("--env-kwargs", type=_json_dict, default={})
     e.add_argument("--force", action="store_true",
@@ -120,10 +124,16 @@ def _evaluate(args: argparse.Namespace) -> int:
         env_id=args.env, policy=args.policy, goals=args.goals, episodes=args.episodes, seed=args.seed,
         perceptions=perceptions, out=args.out, video=args.video, env_kwargs=args.env_kwargs,
         progress_bar=not args.no_progress, force=args.force, ray=args.ray, ray_workers=args.ray_workers,
+        overwrite=args.overwrite,
     ))
     print(result.table)
     if result.paths:
         print("wrote " + ", ".join(str(p) for p in result.paths.values()))
+    if result.interrupted:
+        print(f"openad-gym: evaluate interrupted after {len(result.records)} of {result.planned} episodes; "
+              + (f"partial report in {args.out}" if args.out is not None else "nothing written (no --out)"),
+              file=sys.stderr)
+        return 130
     return 0
 
 

@@ -8,12 +8,21 @@ perception mode, so detector and oracle runs are paired. Results: see :mod:`repo
 A trained policy folder is evaluated on the env it was trained on (its ``policy.json``'s env id)
 and under its env keywords; see :func:`check_policy_env` for which keywords ``--env-kwargs`` may
 change. ``--force`` runs it anyway (the observation-space check still applies).
+
+``--out`` is checked before any episode runs (:func:`check_out`): a folder that already holds
+files is refused unless ``--overwrite``; the report (recordings included) is built in a temporary
+folder beside it and takes its place whole at the end, so no file of an earlier report survives.
+Ctrl-C (or SIGTERM) drops the episode in progress and stops the run: the episodes done so far are
+written as a report marked partial (``summary.json``: ``"partial": true``), and ``evaluate``
+returns with ``interrupted=True`` (the command line exits 130).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -24,11 +33,13 @@ from tqdm import tqdm
 
 from openad_gym.agents.config import check_int
 from openad_gym.agents.envs import REQUIRED, check_env_id, env_keywords, make_env
+from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.policies import BASELINE_SPECS, make_policy, shipped_policy_dir
 from openad_gym.agents.policy_io import EVALUATION_KEYWORDS, read_meta, resolve_policy_dir, same_value
 from openad_gym.agents.wrappers import RecoverEnvErrors
-from openad_gym.agents.report import EpisodeRecord, format_table, summarize, write_report
-from openad_gym.envs.goals import UNREACHABLE, Goal, resolve_goal_set
+from openad_gym.agents.report import EpisodeRecord, format_table, partial_note, summarize, write_report
+from openad_gym.atomic import atomic_dir
+from openad_gym.envs.goals import UNREACHABLE, Goal, is_seen, resolve_goal_set
 from openad_gym.envs.sampler import EpisodePlan, EpisodeSampler, plan_options
 from openad_gym.vocabulary import CATEGORIES
 
@@ -52,6 +63,7 @@ class EvalSettings:
     force: bool = False  # run a policy on another env id / keywords than it was trained with
     ray: str | None = None  # run the episodes on Ray: "local", "auto" or HOST:PORT (agents/ray_eval.py)
     ray_workers: int | None = None  # Ray actors (default: one per cluster CPU)
+    overwrite: bool = False  # replace an --out folder that already holds files (an earlier report)
 
     def __post_init__(self) -> None:
         self.check()
@@ -68,6 +80,10 @@ class EvalSettings:
         for p in self.perceptions:
             if p not in PERCEPTIONS:
                 raise ValueError(f"unknown perception {p!r}; use one or more of {', '.join(PERCEPTIONS)}")
+        for p in dict.fromkeys(self.perceptions):
+            if self.perceptions.count(p) > 1:
+                raise ValueError(f"perception {p!r} is given {self.perceptions.count(p)} times "
+                                 f"(--perception {','.join(self.perceptions)}); name each mode once")
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs (--env-kwargs) must be a dict, got {self.env_kwargs!r}")
         if "perception" in self.env_kwargs:
@@ -85,6 +101,27 @@ def load_goals(goals: str | list[Goal]) -> list[Goal]:
 
         return load_goal_file(path)
     return resolve_goal_set(goals)
+
+
+def check_out(out: Path | str, overwrite: bool = False) -> None:
+    """Refuse an ``--out`` the report cannot go to, naming it, before any episode runs.
+
+    ``out`` must be a folder or not exist yet, under folders (not files) this process can write
+    in; a folder that already holds files (an earlier report) needs ``overwrite``.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} is a file, not a folder; give a folder for the report")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise FileExistsError(f"--out {out} already holds files (an earlier report?); pass --overwrite to "
+                              f"replace it as a whole, or give another --out")
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise NotADirectoryError(f"--out {out}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"--out {out}: cannot write in {parent}")
 
 
 def env_categories(env: gym.Env) -> tuple[str, ...]:
@@ -139,22 +176,26 @@ def run_episode(env: gym.Env, policy: Any, plan: EpisodePlan, perception: str,
             on_frame(env.render(), info)
         if terminated or truncated:
             break
+    goal, affordance = str(info.get("goal", plan.goal.phrase)), str(info.get("affordance", plan.goal.affordance))
     return EpisodeRecord(
         episode=plan.index, seed=plan.seed, policy=policy.name, perception=perception,
-        goal=str(info.get("goal", plan.goal.phrase)), affordance=str(info.get("affordance", plan.goal.affordance)),
-        seen=bool(info.get("goal_seen", plan.goal.seen)), category=str(info.get("category", plan.category)),
+        goal=goal, affordance=affordance, seen=is_seen(goal, affordance),  # seen for that affordance
+        category=str(info.get("category", plan.category)),
         success=success, length=length, ret=total, failure=str(info.get("failure") or ""),
     )
 
 
 @dataclass
 class EvalResult:
-    """Every episode, the grouped statistics, and where the files went."""
+    """Every episode, the grouped statistics, and where the files went; ``interrupted``: Ctrl-C /
+    SIGTERM stopped the run after ``len(records)`` of ``planned`` episodes (a partial report)."""
 
     records: list[EpisodeRecord]
     table: str
     paths: dict[str, Path]
     wall_s: float
+    interrupted: bool = False
+    planned: int = 0
 
 
 def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = None) -> EvalResult:
@@ -162,9 +203,13 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
 
     A trained policy is refused (ValueError) on another env id than its ``policy.json``'s, or
     with ``s.env_kwargs`` that change a keyword outside :data:`EVALUATION_KEYWORDS`, unless
-    ``s.force``.
+    ``s.force``. ``s.out`` is checked first (:func:`check_out`). Interrupted (Ctrl-C, SIGTERM)
+    after at least one episode: the report of those is written, marked partial, and the result
+    says ``interrupted``; before any: nothing is written and the interrupt goes on up.
     """
     s.check()
+    if s.out is not None:
+        check_out(s.out, s.overwrite)
     if s.video > 0 and s.out is None:
         raise ValueError("--video needs --out (the folder the recordings go to)")
     if s.video > 0:
@@ -180,14 +225,46 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
         if meta is not None:
             where = shipped_policy_dir(s.env_id) if s.policy == "default" else s.policy
             check_policy_env(meta, s.env_id, s.env_kwargs, where=where, force=s.force)
+    planned = s.episodes * len(s.perceptions)
     start = time.time()
     records: list[EpisodeRecord] = []
-    if s.ray is not None:  # the same episodes and records, run by Ray workers
-        from openad_gym.agents.ray_eval import run_on_ray
+    interrupted = False
+    paths: dict[str, Path] = {}
+    # the report is built in a temporary folder beside --out that replaces it whole at the end
+    # (check_out refused a non-empty one without --overwrite); a failure leaves --out as it was
+    with sigterm_raises(), (atomic_dir(s.out) if s.out is not None else nullcontext()) as folder:
+        frames_dir = Path(folder) / "videos" if (folder is not None and s.video > 0) else None
+        try:
+            if s.ray is not None:  # the same episodes and records, run by Ray workers
+                from openad_gym.agents.ray_eval import run_on_ray
 
-        records = run_on_ray(s, goals, trained_kwargs, policy_factory)
-    frames_dir = Path(s.out) / "videos" if (s.out is not None and s.video > 0) else None
-    for perception in (s.perceptions if s.ray is None else ()):
+                records = run_on_ray(s, goals, trained_kwargs, policy_factory, frames_dir)
+            else:
+                _run_locally(s, goals, trained_kwargs, policy_factory, frames_dir, records)
+        except (KeyboardInterrupt, Terminated) as err:
+            records = list(getattr(err, "records", records))  # Ray's: the episodes its workers finished
+            if not records:
+                raise  # nothing to report: --out is left as it was
+            interrupted = True
+        wall = time.time() - start
+        if folder is not None:
+            meta = {"env_id": s.env_id, "policy": s.policy, "goals": s.goals if isinstance(s.goals, str) else "list",
+                    "episodes": s.episodes, "seed": s.seed, "perceptions": list(s.perceptions),
+                    "env_kwargs": s.env_kwargs, "wall_s": wall, "ray": s.ray}
+            written = write_report(records, folder, meta, planned=planned if interrupted else None)
+            paths = {k: Path(s.out) / Path(p).relative_to(folder) for k, p in written.items()}
+    table = format_table(summarize(records))
+    if interrupted:
+        table = partial_note(len(records), planned) + "\n" + table
+    return EvalResult(records, table, paths, wall, interrupted, planned)
+
+
+def _run_locally(s: EvalSettings, goals: list[Goal], trained_kwargs: dict[str, Any],
+                 policy_factory: Callable[[gym.Env], Any] | None, frames_dir: Path | None,
+                 records: list[EpisodeRecord]) -> None:
+    """Run every perception mode's episodes here, appending each finished one to ``records``
+    (so an interrupt keeps them); the first ``s.video`` of each are recorded into ``frames_dir``."""
+    for perception in s.perceptions:
         kwargs = {**trained_kwargs, **s.env_kwargs, "perception": perception}
         if s.video > 0:
             kwargs["render_mode"] = "rgb_array"
@@ -198,30 +275,22 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
                       else make_policy(s.policy, env, s.env_id, s.seed, force=s.force))
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env),
                                   env_unreachable(env))
-            bar = tqdm(plans, desc=f"{s.env_id} {policy.name[:30]} / {perception}", disable=not s.progress_bar)
-            for plan in bar:
-                recorder = None
-                if frames_dir is not None and plan.index < s.video:
-                    from openad_gym.agents.video import EpisodeRecorder
+            with tqdm(plans, desc=f"{s.env_id} {policy.name[:30]} / {perception}",
+                      disable=not s.progress_bar) as bar:
+                for plan in bar:
+                    recorder = None
+                    if frames_dir is not None and plan.index < s.video:
+                        from openad_gym.agents.video import EpisodeRecorder
 
-                    recorder = EpisodeRecorder(render_fps=float(env.metadata.get("render_fps", 20)))
-                rec = run_episode(env, policy, plan, perception, recorder.add if recorder else None)
-                records.append(rec)
-                if recorder is not None:
-                    save_recording(recorder, rec, frames_dir)
-                bar.set_postfix(success=f"{np.mean([r.success for r in records if r.perception == perception]):.2f}")
+                        recorder = EpisodeRecorder(render_fps=float(env.metadata.get("render_fps", 20)))
+                    rec = run_episode(env, policy, plan, perception, recorder.add if recorder else None)
+                    if recorder is not None:
+                        save_recording(recorder, rec, frames_dir)
+                    records.append(rec)
+                    bar.set_postfix(
+                        success=f"{np.mean([r.success for r in records if r.perception == perception]):.2f}")
         finally:
             env.close()
-    wall = time.time() - start
-    rows = summarize(records)
-    table = format_table(rows)
-    paths: dict[str, Path] = {}
-    if s.out is not None:
-        meta = {"env_id": s.env_id, "policy": s.policy, "goals": s.goals if isinstance(s.goals, str) else "list",
-                "episodes": s.episodes, "seed": s.seed, "perceptions": list(s.perceptions),
-                "env_kwargs": s.env_kwargs, "wall_s": wall, "ray": s.ray}
-        paths = write_report(records, s.out, meta)
-    return EvalResult(records, table, paths, wall)
 
 
 def policy_meta(spec: str, env_id: str) -> dict[str, Any] | None:

@@ -30,6 +30,7 @@ from typing import Any, Callable
 
 from tqdm import tqdm
 
+from openad_gym.agents.interrupt import Terminated
 from openad_gym.agents.report import EpisodeRecord
 from openad_gym.envs.goals import Goal
 from openad_gym.envs.sampler import EpisodePlan
@@ -43,6 +44,15 @@ CONNECT_TIMEOUT_S = 5.0
 BATCHES_PER_WORKER = 4
 """Each worker gets about this many batches per perception mode (fewer, larger batches cost
 less scheduling; more keep every worker busy to the end)."""
+
+
+class InterruptedRayRun(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) stopped a Ray evaluation; ``records`` are the episodes finished by then,
+    in the local path's order (``evaluate`` writes them as a partial report)."""
+
+    def __init__(self, records: list[EpisodeRecord]):
+        super().__init__(f"interrupted after {len(records)} episodes")
+        self.records = records
 
 
 def _import_ray() -> Any:
@@ -282,17 +292,21 @@ def cluster_cpus() -> int:
 
 
 def run_on_ray(s: Any, goals: list[Goal], trained_kwargs: dict[str, Any],
-               policy_factory: Callable[[Any], Any] | None = None) -> list[EpisodeRecord]:
+               policy_factory: Callable[[Any], Any] | None = None,
+               frames_dir: Path | None = None) -> list[EpisodeRecord]:
     """The records of evaluation ``s`` (an ``EvalSettings``), its episodes run on Ray workers.
 
     Connects to ``s.ray`` (see :func:`connect`; a Ray session this call started is shut down at
     the end), starts ``s.ray_workers`` actors of one CPU each (default and most: one per cluster
     CPU; at most one per batch), and returns the records in the local path's order (perception, then episode).
-    Recordings (``s.video``) are made on the workers and written here under ``s.out/videos``.
+    Recordings (``s.video``) are made on the workers and written here into ``frames_dir`` (None: not kept).
+    Ctrl-C / SIGTERM while the batches run raises :class:`InterruptedRayRun` with the finished
+    batches' records (their recordings written too).
     """
     ray = _import_ray()
     started = connect(s.ray, num_cpus=getattr(s, "ray_workers", None))
     workers: list[Any] = []
+    interrupted: InterruptedRayRun | None = None
     try:
         kwargs: dict[str, dict[str, Any]] = {}
         for perception in s.perceptions:
@@ -318,13 +332,17 @@ def run_on_ray(s: Any, goals: list[Goal], trained_kwargs: dict[str, Any],
         workers = [first] + [actor_cls.remote(spec) for _ in range(min(wanted, len(todo)) - 1)]
         nodes = set(ray.get([w.node.remote() for w in workers]))
         print(f"Ray: {len(workers)} workers on {len(nodes)} node(s), {len(todo)} batches", file=sys.stderr)
-        results = _drain(ray, workers, todo, s.video, sum(len(v) for v in plans.values()),
-                         desc=f"{s.env_id} {s.policy[:30]} on Ray ({len(workers)} workers)",
-                         progress=s.progress_bar)
+        results: list[tuple[EpisodeRecord, Any]] = []
+        try:
+            _drain(ray, workers, todo, s.video, sum(len(v) for v in plans.values()),
+                   desc=f"{s.env_id} {s.policy[:30]} on Ray ({len(workers)} workers)",
+                   progress=s.progress_bar, results=results)
+        except (KeyboardInterrupt, Terminated):
+            interrupted = InterruptedRayRun([])  # keep the finished batches; the workers are stopped below
     finally:
         for w in workers:
             try:
-                ray.get(w.close.remote())
+                ray.get(w.close.remote(), timeout=CONNECT_TIMEOUT_S if interrupted else None)
             except Exception as err:  # noqa: BLE001 - a dead worker has nothing left to close
                 print(f"warning: a Ray worker did not close cleanly: {err}", file=sys.stderr)
             ray.kill(w)
@@ -332,21 +350,26 @@ def run_on_ray(s: Any, goals: list[Goal], trained_kwargs: dict[str, Any],
             ray.shutdown()
     order = {p: i for i, p in enumerate(s.perceptions)}
     results.sort(key=lambda pair: (order[pair[0].perception], pair[0].episode))
-    if s.video > 0 and s.out is not None:
-        _save_videos(results, Path(s.out) / "videos")
-    return [rec for rec, _ in results]
+    if s.video > 0 and frames_dir is not None:
+        _save_videos(results, frames_dir)
+    records = [rec for rec, _ in results]
+    if interrupted is not None:
+        interrupted.records = records
+        raise interrupted
+    return records
 
 
 def _drain(ray: Any, workers: list[Any], todo: list[tuple[str, list[EpisodePlan]]], video: int,
-           total: int, desc: str, progress: bool) -> list[tuple[EpisodeRecord, Any]]:
-    """Keep every worker busy with the next batch until all are done; collect their results."""
+           total: int, desc: str, progress: bool,
+           results: list[tuple[EpisodeRecord, Any]]) -> list[tuple[EpisodeRecord, Any]]:
+    """Keep every worker busy with the next batch until all are done; collect their results into
+    ``results`` (as each batch comes back, so an interrupt keeps the finished ones)."""
     queue = list(reversed(todo))
     running: dict[Any, Any] = {}
     for w in workers:
         if queue:
             perception, plans = queue.pop()
             running[w.run.remote(perception, plans, video)] = w
-    results: list[tuple[EpisodeRecord, Any]] = []
     with tqdm(total=total, desc=desc, disable=not progress) as bar:
         while running:
             done, _ = ray.wait(list(running), num_returns=1)

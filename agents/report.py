@@ -3,6 +3,10 @@
 Input is a list of per-episode records (``EpisodeRecord`` from ``evaluate``); output is a summary
 dict, a JSON file (summary + every episode), a CSV of the grouped rates, a CSV of episodes, and
 a bar chart PNG with 95% Wilson intervals. All files are written atomically.
+
+A goal is a (phrase, affordance) pair: a goal file may score one phrase as two affordances, and
+each gets its own ``goal`` row (its ``affordance`` column says which). A report of an interrupted
+run says so: ``summary.json`` has ``"partial": true`` and the episodes done and planned.
 """
 
 from __future__ import annotations
@@ -68,9 +72,11 @@ class GroupStats:
     ci_high: float
     mean_length: float
     mean_return: float
+    affordance: str = ""  # group "goal": the affordance that scores the phrase (a goal is the pair)
 
 
-def group_stats(records: list[EpisodeRecord], policy: str, perception: str, group: str, key: str) -> GroupStats:
+def group_stats(records: list[EpisodeRecord], policy: str, perception: str, group: str, key: str,
+                affordance: str = "") -> GroupStats:
     """Statistics of one group of episodes."""
     n = len(records)
     k = sum(r.success for r in records)
@@ -79,25 +85,33 @@ def group_stats(records: list[EpisodeRecord], policy: str, perception: str, grou
         policy, perception, group, key, n, k, k / n if n else 0.0, lo, hi,
         sum(r.length for r in records) / n if n else 0.0,
         sum(r.ret for r in records) / n if n else 0.0,
+        affordance,
     )
 
 
 def summarize(records: Iterable[EpisodeRecord]) -> list[GroupStats]:
-    """Every group's statistics, per (policy, perception): overall, per goal, category, seen."""
+    """Every group's statistics, per (policy, perception): overall, per goal (phrase and
+    affordance), category, seen."""
     by_run: dict[tuple[str, str], list[EpisodeRecord]] = defaultdict(list)
     for r in records:
         by_run[(r.policy, r.perception)].append(r)
     rows: list[GroupStats] = []
     for (policy, perception), recs in by_run.items():
         rows.append(group_stats(recs, policy, perception, "overall", "all"))
-        for group, keyfn in (("seen", lambda r: "seen" if r.seen else "unseen"),
-                             ("goal", lambda r: r.goal), ("category", lambda r: r.category)):
-            buckets: dict[str, list[EpisodeRecord]] = defaultdict(list)
+        for group, keyfn in (("seen", lambda r: ("seen" if r.seen else "unseen", "")),
+                             ("goal", lambda r: (r.goal, r.affordance)), ("category", lambda r: (r.category, ""))):
+            buckets: dict[tuple[str, str], list[EpisodeRecord]] = defaultdict(list)
             for r in recs:
                 buckets[keyfn(r)].append(r)
-            for key in sorted(buckets):
-                rows.append(group_stats(buckets[key], policy, perception, group, key))
+            for key, affordance in sorted(buckets):
+                rows.append(group_stats(buckets[(key, affordance)], policy, perception, group, key, affordance))
     return rows
+
+
+def partial_note(done: int, planned: int) -> str:
+    """The line that marks a report of an interrupted run."""
+    return (f"PARTIAL REPORT: the run was interrupted after {done} of {planned} episodes; "
+            f"the rates cover those {done} only")
 
 
 def format_table(rows: list[GroupStats], groups: tuple[str, ...] = ("overall", "seen")) -> str:
@@ -126,13 +140,21 @@ def _csv_text(dicts: list[dict[str, Any]]) -> str:
 
 
 def write_report(records: list[EpisodeRecord], out: Path | str, meta: dict[str, Any] | None = None,
-                 chart: bool = True) -> dict[str, Path]:
-    """Write ``summary.json``, ``success.csv``, ``episodes.csv`` (and ``success.png``) into ``out``."""
+                 chart: bool = True, planned: int | None = None) -> dict[str, Path]:
+    """Write ``summary.json``, ``success.csv``, ``episodes.csv`` (and ``success.png``) into ``out``.
+
+    ``planned``: the episodes the run was to have when it was interrupted; the report is then
+    marked partial (``summary.json``: ``"partial": true``, ``episodes_done``, ``episodes_planned``,
+    ``note``). ``None``: a complete run (``"partial": false``).
+    """
     out = Path(out)
     rows = summarize(records)
+    state: dict[str, Any] = {"partial": planned is not None, "episodes_done": len(records)}
+    if planned is not None:
+        state.update(episodes_planned=planned, note=partial_note(len(records), planned))
     paths = {
         "json": write_json(out / "summary.json", {
-            "meta": meta or {}, "groups": [asdict(r) for r in rows],
+            **state, "meta": meta or {}, "groups": [asdict(r) for r in rows],
             "episodes": [asdict(r) for r in records]}),
         "csv": write_text(out / "success.csv", _csv_text([asdict(r) for r in rows])),
         "episodes_csv": write_text(out / "episodes.csv", _csv_text([asdict(r) for r in records])),
@@ -153,15 +175,17 @@ def plot_success(rows: list[GroupStats], path: Path | str, group: str = "goal") 
     path = Path(path)
     chosen = [r for r in rows if r.group == group] or [r for r in rows if r.group == "overall"]
     runs = list(dict.fromkeys((r.policy, r.perception) for r in chosen))
-    keys = list(dict.fromkeys(r.key for r in chosen))
-    lookup = {(r.policy, r.perception, r.key): r for r in chosen}
+    pairs = list(dict.fromkeys((r.key, r.affordance) for r in chosen))
+    lookup = {(r.policy, r.perception, r.key, r.affordance): r for r in chosen}
+    several = {k for k, _ in pairs if sum(k == other for other, _ in pairs) > 1}  # a phrase of two affordances
+    keys = [f"{k} ({a})" if k in several else k for k, a in pairs]
     width = 0.8 / max(len(runs), 1)
     fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(keys) * max(len(runs), 1) + 2), 4.2))
     x = np.arange(len(keys))
     for i, run in enumerate(runs):
         vals, lo, hi = [], [], []
-        for k in keys:
-            r = lookup.get((*run, k))
+        for pair in pairs:
+            r = lookup.get((*run, *pair))
             vals.append(r.rate if r else 0.0)
             lo.append(max(0.0, r.rate - r.ci_low) if r else 0.0)  # float rounding can dip below 0
             hi.append(max(0.0, r.ci_high - r.rate) if r else 0.0)

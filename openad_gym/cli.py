@@ -1,7 +1,9 @@
 """The ``openad-gym`` command line: one entry point, a subcommand group per layer.
 
 Each layer owns its commands in a small ``commands`` module exposing
-``add_commands(subparsers)``; every added parser sets ``func(args) -> int``.
+``add_commands(subparsers)``; every added parser sets ``func(args) -> int``. Ctrl-C anywhere (while
+the layers import torch and the rest, or in a command that does not handle it itself) ends the
+command with exit code 130 and one line on stderr, no traceback.
 """
 
 from __future__ import annotations
@@ -9,6 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+
+from openad_gym.agents.interrupt import Terminated
+
+INTERRUPTED = 130
+"""The exit code of a command stopped by Ctrl-C (128 + SIGINT), as a shell reports it."""
 
 # (module, what it adds) in the order they appear in --help.
 _COMMAND_MODULES: tuple[str, ...] = (
@@ -37,17 +44,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the process exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "func"):
-        parser.print_help()
-        return 2
+    """Run the command line; returns the process exit code (130 after Ctrl-C or SIGTERM)."""
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, KeyError, ConnectionError, ImportError) as err:
-        print(f"openad-gym: error: {err}", file=sys.stderr)
-        return 2
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "func"):
+            parser.print_help()
+            return 2
+        try:
+            return int(args.func(args) or 0)
+        except (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError, KeyError,
+                ConnectionError, ImportError) as err:
+            print(f"openad-gym: error: {err}", file=sys.stderr)
+            return 2
+    except (KeyboardInterrupt, Terminated):
+        print("openad-gym: interrupted", file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -234,3 +234,103 @@ def test_run_episode_hands_every_steps_info_to_on_info():
     assert len(infos) == rec.length and rec.length > 0
     assert infos[-1]["is_success"] == rec.success and all("distance" in i for i in infos)
     env.close()
+
+
+def test_a_repeated_perception_mode_is_refused_by_name(capsys):
+    with pytest.raises(ValueError, match="perception 'oracle' is given 2 times"):
+        EvalSettings(env_id=TOY_ID, policy="random", perceptions=("oracle", "oracle"), progress_bar=False)
+    from openad_gym.cli import main
+
+    assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--episodes", "3",
+                 "--perception", "detector,oracle,detector", "--no-progress"]) == 2
+    assert "perception 'detector' is given 2 times" in capsys.readouterr().err
+
+
+def test_one_phrase_scored_as_two_affordances_is_two_goals(tmp_path):
+    goals = tmp_path / "g.txt"
+    goals.write_text("grasp: grasp\ngrasp: pourable\n")  # the toy reports goal_seen for any training word
+    res = evaluate(EvalSettings(env_id=TOY_ID, policy="scripted", goals=str(goals), episodes=4,
+                                perceptions=("oracle",), out=tmp_path / "ev", progress_bar=False))
+    assert sorted((r.affordance, r.seen) for r in res.records) == [("grasp", True), ("grasp", True),
+                                                                   ("pourable", False), ("pourable", False)]
+    data = json.loads((tmp_path / "ev" / "summary.json").read_text())
+    goal_rows = [(g["key"], g["affordance"], g["n"]) for g in data["groups"] if g["group"] == "goal"]
+    assert goal_rows == [("grasp", "grasp", 2), ("grasp", "pourable", 2)]
+    seen = {g["key"]: g["n"] for g in data["groups"] if g["group"] == "seen"}
+    assert seen == {"seen": 2, "unseen": 2}
+
+
+def _never_called(env):
+    raise AssertionError("an episode ran before --out was checked")
+
+
+def test_out_is_checked_before_any_episode(tmp_path, capsys):
+    from openad_gym.cli import main
+
+    s = dict(env_id=TOY_ID, episodes=2, perceptions=("oracle",), progress_bar=False)
+    afile = tmp_path / "report.txt"
+    afile.write_text("not a folder\n")
+    with pytest.raises(FileExistsError, match=f"--out {afile} is a file, not a folder"):
+        evaluate(EvalSettings(out=afile, **s), policy_factory=_never_called)
+    with pytest.raises(NotADirectoryError, match=f"--out {afile / 'sub' / 'deeper'}: {afile} is a file"):
+        evaluate(EvalSettings(out=afile / "sub" / "deeper", **s), policy_factory=_never_called)
+    for out in (afile, afile / "sub"):
+        assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--perception", "oracle",
+                     "--out", str(out), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert f"openad-gym: error: --out {out}" in err and "Traceback" not in err, err
+    assert afile.read_text() == "not a folder\n" and sorted(p.name for p in tmp_path.iterdir()) == ["report.txt"]
+
+
+def test_a_reused_out_is_refused_or_replaced_whole(tmp_path, capsys):
+    from openad_gym.cli import main
+
+    out = tmp_path / "ev"
+    s = dict(env_id=TOY_ID, policy="random", perceptions=("oracle",), out=out, progress_bar=False)
+    evaluate(EvalSettings(episodes=2, video=1, **s))
+    assert len(list((out / "videos").glob("*.mp4"))) == 1
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    with pytest.raises(FileExistsError, match=f"--out {out} already holds files.*--overwrite"):
+        evaluate(EvalSettings(episodes=3, **s), policy_factory=_never_called)
+    assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--perception", "oracle", "--episodes", "3",
+                 "--out", str(out), "--no-progress"]) == 2
+    assert f"--out {out} already holds files" in capsys.readouterr().err
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    assert main(["evaluate", "--env", TOY_ID, "--policy", "random", "--perception", "oracle", "--episodes", "3",
+                 "--out", str(out), "--overwrite", "--no-progress"]) == 0
+    assert not (out / "videos").exists()  # the old report's recordings went with it
+    assert len(json.loads((out / "summary.json").read_text())["episodes"]) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ev"]  # no temporary or old folder left
+
+
+def test_ctrl_c_writes_a_partial_report_and_exits_130(tmp_path, capsys, sigint_raises):
+    import signal
+
+    from openad_gym.cli import main
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # a real Ctrl-C below
+    s = dict(env_id=TOY_ID, policy="random", episodes=5, perceptions=("detector", "oracle"), progress_bar=False)
+    whole = evaluate(EvalSettings(**s))
+    out = tmp_path / "ev"
+    # the random policy runs the toy's 40 steps: a SIGINT at step 100 falls in the third episode
+    res = evaluate(EvalSettings(out=out, video=1, env_kwargs={"sigint_at": 100}, **s))
+    assert res.interrupted and res.planned == 10
+    assert res.records == whole.records[:2]
+    assert res.table.splitlines()[0].startswith("PARTIAL REPORT") and "after 2 of 10 episodes" in res.table
+    data = json.loads((out / "summary.json").read_text())
+    assert data["partial"] is True and (data["episodes_done"], data["episodes_planned"]) == (2, 10)
+    assert len(data["episodes"]) == 2 and len(list((out / "videos").glob("*.mp4"))) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ev"]
+    args = ["evaluate", "--env", TOY_ID, "--policy", "random", "--episodes", "5", "--perception", "oracle",
+            "--out", str(out), "--overwrite", "--no-progress"]
+    assert main(args + ["--env-kwargs", '{"sigint_at": 130}']) == 130
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines()[-1] == (
+        f"openad-gym: evaluate interrupted after 3 of 5 episodes; partial report in {out}")
+    assert "PARTIAL REPORT" in captured.out and "Traceback" not in captured.err
+    assert json.loads((out / "summary.json").read_text())["episodes_done"] == 3
+    # interrupted before any episode ended: nothing to report, the earlier report is left as it was
+    assert main(args + ["--env-kwargs", '{"sigint_at": 5}']) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "openad-gym: interrupted"
+    assert json.loads((out / "summary.json").read_text())["episodes_done"] == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ev"]

@@ -185,3 +185,23 @@ def test_an_address_that_accepts_but_never_answers_fails_fast_naming_it(tmp_path
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert address in proc.stderr and "does not answer as Ray does" in proc.stderr
     assert took < 60, took  # imports plus the 5 s probe
+
+
+def test_ctrl_c_on_ray_keeps_the_finished_batches_as_a_partial_report(tmp_path, monkeypatch, sigint_raises):
+    import signal
+
+    whole = evaluate(EvalSettings(policy="random", **COMMON))
+
+    class SigintOnFirstBatch(ray_eval.tqdm):
+        """The progress bar of the driver: a real Ctrl-C as the first batch comes back."""
+
+        def update(self, n=1):
+            super().update(n)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(ray_eval, "tqdm", SigintOnFirstBatch)
+    res = evaluate(EvalSettings(policy="random", out=tmp_path / "ev", ray="local", ray_workers=2, **COMMON))
+    assert res.interrupted and 1 <= len(res.records) < 4
+    assert res.records == [r for r in whole.records if r.episode in {x.episode for x in res.records}]
+    data = json.loads((tmp_path / "ev" / "summary.json").read_text())
+    assert data["partial"] is True and (data["episodes_done"], data["episodes_planned"]) == (len(res.records), 4)

@@ -82,3 +82,25 @@ def test_report_files_are_mode_0644_under_a_private_umask(tmp_path):
     assert set(paths) == {"json", "csv", "episodes_csv", "chart"}
     for path in paths.values():
         assert stat.S_IMODE(path.stat().st_mode) == 0o644, path
+
+
+def test_a_phrase_of_two_affordances_gets_a_row_for_each(tmp_path):
+    recs = [EpisodeRecord(i, i, "p", "oracle", "grasp", aff, aff == "grasp", "Mug", ok, 10, 0.0)
+            for i, (aff, ok) in enumerate([("grasp", True), ("grasp", True), ("pourable", False)])]
+    rows = [r for r in summarize(recs) if r.group == "goal"]
+    assert [(r.key, r.affordance, r.n, r.successes) for r in rows] == [("grasp", "grasp", 2, 2),
+                                                                       ("grasp", "pourable", 1, 0)]
+    paths = write_report(recs, tmp_path / "rep")
+    goal_rows = [r for r in csv.DictReader(paths["csv"].open()) if r["group"] == "goal"]
+    assert [(r["key"], r["affordance"], r["n"]) for r in goal_rows] == [("grasp", "grasp", "2"),
+                                                                        ("grasp", "pourable", "1")]
+
+
+def test_partial_report_says_so(tmp_path):
+    recs = [_rec(i, "grasp", True, "Mug", i % 2 == 0) for i in range(3)]
+    whole = json.loads(write_report(recs, tmp_path / "whole")["json"].read_text())
+    assert whole["partial"] is False and whole["episodes_done"] == 3 and "note" not in whole
+    part = json.loads(write_report(recs, tmp_path / "part", {"x": 1}, planned=10)["json"].read_text())
+    assert part["partial"] is True and (part["episodes_done"], part["episodes_planned"]) == (3, 10)
+    assert part["note"].startswith("PARTIAL REPORT") and "after 3 of 10 episodes" in part["note"]
+    assert part["meta"] == {"x": 1} and len(part["episodes"]) == 3
