@@ -13,6 +13,8 @@
 evaluation report of ``openad-gym evaluate`` (no network: pushing is ``hf upload`` or
 ``huggingface_hub.upload_folder``, see docs/sharing.md). It adds ``policy.json`` (the env id
 and keywords the policy needs) and our success rates in ``results.json`` and the model index.
+A report of another env or another policy is refused (:func:`check_report`), and so is a policy
+folder that lacks the ``vecnormalize.pkl`` its ``policy.json`` says it needs (on import too).
 :func:`import_hub` turns such a folder, ours or any huggingface_sb3 one, back into a policy
 folder that ``openad-gym evaluate --policy`` runs. ``huggingface_sb3`` itself is not needed (it
 pins a ``huggingface_hub`` older than transformers takes).
@@ -21,6 +23,7 @@ pins a ``huggingface_hub`` older than transformers takes).
 from __future__ import annotations
 
 import datetime
+import filecmp
 import json
 import re
 import shutil
@@ -29,7 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from openad_gym.agents.policy_io import META_FILE, MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir
+from openad_gym.agents.policy_io import (META_FILE, MODEL_FILE, VECNORM_FILE, check_policy_folder, normalizes_obs,
+                                         read_meta, resolve_policy_dir)
 from openad_gym.atomic import atomic_dir, write_json, write_text
 
 HUB_VECNORM_FILE = "vec_normalize.pkl"
@@ -123,6 +127,65 @@ def read_report(folder: Path | str, policy: str = "") -> list[Scores]:
 def default_reports(policy_dir: Path) -> list[Path]:
     """The reports a policy folder carries (``eval/<goals>/summary.json``, as shipped policies do)."""
     return sorted(p.parent for p in (policy_dir / "eval").glob("*/summary.json"))
+
+
+def same_policy(a: Path | str, b: Path | str) -> bool:
+    """Whether two policy folders hold the same policy: one folder, or the same ``model.zip`` bytes
+    (a copy, as ``openad-gym ship`` and ``import-hub`` make)."""
+    a, b = Path(a), Path(b)
+    if a.resolve() == b.resolve():
+        return True
+    za, zb = a / MODEL_FILE, b / MODEL_FILE
+    return za.is_file() and zb.is_file() and filecmp.cmp(za, zb, shallow=False)
+
+
+def check_report(folder: Path | str, policy_dir: Path, meta: dict[str, Any]) -> None:
+    """Raise a ValueError unless the evaluation report ``folder`` is of the policy folder
+    ``policy_dir`` (``meta``: its ``policy.json``), naming both envs or both policies otherwise.
+
+    The report's ``summary.json`` names the env id and the ``--policy`` it ran. The env id must be
+    the policy's. The policy is resolved: ``default`` is the shipped policy of the report's env, a
+    path is that folder (from the current directory); it must be ``policy_dir`` or hold the same
+    ``model.zip``. A path that is not here (a report made elsewhere) counts only when a policy
+    folder carries the report (``<policy folder>/eval/<goals>/``, as shipped policies do) and that
+    folder is this policy. The scripted, ground-truth and random baselines never are.
+    """
+    from openad_gym.agents.policies import BASELINE_SPECS, shipped_policy_dir
+
+    folder = Path(folder)
+    path = folder / "summary.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no evaluation report at {path} (write one with openad-gym evaluate --out DIR)")
+    try:
+        said = json.loads(path.read_text()).get("meta") or {}
+    except json.JSONDecodeError as err:
+        raise ValueError(f"evaluation report {path} is not valid JSON ({err})") from None
+    env_id, spec = said.get("env_id"), said.get("policy")
+    for key, value in (("env_id", env_id), ("policy", spec)):
+        if not isinstance(value, str) or not value:
+            raise ValueError(f"evaluation report {path} does not say which {'env' if key == 'env_id' else key} "
+                             f"it evaluated (no meta.{key}); pass a report written by `openad-gym evaluate --out`")
+    ours = f"{policy_dir} (trained on {meta['env_id']})"
+    if env_id != meta["env_id"]:
+        raise ValueError(f"evaluation report {folder} is of policy {spec!r} on {env_id}, not of {ours}: its scores "
+                         f"are not this policy's; evaluate it with `openad-gym evaluate --env {meta['env_id']} "
+                         f"--policy {policy_dir} --out DIR` and pass --report DIR")
+    if spec in BASELINE_SPECS:
+        named: Path | None = None
+    else:
+        try:
+            named = resolve_policy_dir(shipped_policy_dir(env_id) if spec == "default" else Path(spec))
+        except FileNotFoundError:
+            named = None
+            carrier = folder.resolve().parent.parent
+            if folder.resolve().parent.name == "eval" and (carrier / MODEL_FILE).is_file():
+                named = carrier  # a report the policy folder carries, made where it was evaluated
+    if named is None or not same_policy(named, policy_dir):
+        which = ("a baseline" if spec in BASELINE_SPECS else "not found here" if named is None
+                 else f"{named}, another model.zip")
+        raise ValueError(f"evaluation report {folder} is of policy {spec!r} ({which}) on {env_id}, not of "
+                         f"{ours}: its scores are not this policy's; evaluate it with `openad-gym evaluate "
+                         f"--env {env_id} --policy {policy_dir} --out DIR` and pass --report DIR")
 
 
 @dataclass
@@ -236,9 +299,7 @@ def export_hub(policy_dir: Path | str, out: Path | str, repo_id: str, reports: l
     if not (src / MODEL_FILE).is_file():
         raise ValueError(f"{src} has no {MODEL_FILE}: only stable-baselines3 policy folders can be exported "
                          f"to the huggingface_sb3 layout")
-    meta = read_meta(src)
-    if "env_id" not in meta:
-        raise ValueError(f"{src / META_FILE} has no env_id (is {src} an openad-gym policy folder?)")
+    meta = check_policy_folder(src)
     algo = str(meta.get("algo", "ppo")).lower()
     name = model_name(algo, str(meta["env_id"]))
     folders = [Path(r) for r in reports] if reports else default_reports(src)
@@ -246,6 +307,8 @@ def export_hub(policy_dir: Path | str, out: Path | str, repo_id: str, reports: l
         raise FileNotFoundError(
             f"no evaluation report for {src}: run `openad-gym evaluate --env {meta['env_id']} --policy {src} "
             f"--out DIR` (add --video 1 for a replay) and pass --report DIR")
+    for f in folders:
+        check_report(f, src, meta)
     scores = [s for f in folders for s in read_report(f)]
     headline = _headline(scores)
     replay = next((v for f in folders for v in sorted((f / "videos").glob("*.mp4"))), None)
@@ -296,17 +359,21 @@ def _foreign_meta(folder: Path) -> tuple[dict[str, Any], Path]:
 def import_hub(folder: Path | str, out: Path | str, overwrite: bool = False) -> Path:
     """Turn a huggingface_sb3 folder (e.g. what ``hf download`` fetched) into a policy folder.
 
-    Ours carry ``policy.json`` (kept as it is); for another folder the algorithm and env id are
-    read from its ``<algo>-<env id>.zip`` and the env keywords are left to the env's defaults.
-    The model card is kept as ``card.md``.
+    Ours carry ``policy.json`` (kept as it is; refused without ``vec_normalize.pkl`` when it says
+    the policy normalised observations); for another folder the algorithm and env id are read
+    from its ``<algo>-<env id>.zip`` and the env keywords are left to the env's defaults. The
+    model card is kept as ``card.md``.
     """
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"no such folder: {folder}")
     if (folder / META_FILE).is_file():
         meta = read_meta(folder)
-        if "env_id" not in meta:
-            raise ValueError(f"{folder / META_FILE} has no env_id")
+        if normalizes_obs(meta) and not (folder / HUB_VECNORM_FILE).is_file():
+            raise FileNotFoundError(
+                f"{folder} has no {HUB_VECNORM_FILE}, but its {META_FILE} says the policy was trained on "
+                f"normalised observations (normalize: {meta['normalize']}); without those statistics it would "
+                f"act on raw observations. Download the whole Hub folder (hf download REPO --local-dir DIR)")
         zip_path = folder / f"{model_name(str(meta.get('algo', 'ppo')).lower(), str(meta['env_id']))}.zip"
         if not zip_path.is_file():
             raise FileNotFoundError(f"{folder} has {META_FILE} but no {zip_path.name}")

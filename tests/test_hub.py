@@ -130,6 +130,11 @@ def test_shipped_reports_are_the_default_and_bad_input_is_refused(tmp_path, caps
     bare.mkdir()
     for f in ("model.zip", "policy.json"):
         shutil.copyfile(src / f, bare / f)
+    # its policy.json says it normalised observations: without vecnormalize.pkl it is refused
+    with pytest.raises(FileNotFoundError, match=r"bare has no vecnormalize\.pkl, but its policy\.json says"):
+        export_hub(bare, tmp_path / "y", REPO, [src / "eval" / "train"])
+    meta = json.loads((bare / "policy.json").read_text())
+    (bare / "policy.json").write_text(json.dumps({**meta, "normalize": {}}))  # as if trained without
     with pytest.raises(FileNotFoundError, match="no evaluation report for .*bare.*--report DIR"):
         export_hub(bare, tmp_path / "y", REPO)
     exported = export_hub(bare, tmp_path / "y", REPO, [src / "eval" / "train"])
@@ -137,3 +142,58 @@ def test_shipped_reports_are_the_default_and_bad_input_is_refused(tmp_path, caps
     assert sorted(p.name for p in import_hub(exported.out, tmp_path / "z").iterdir()) == \
         ["card.md", "model.zip", "policy.json"]
     assert not list(tmp_path.glob(".*tmp"))  # no temporary folders left behind
+
+
+def test_a_report_of_another_env_or_another_policy_is_refused(tmp_path, report, capsys):
+    from stable_baselines3 import PPO
+
+    src = shipped_policy_dir(ENV)
+    grasp = shipped_policy_dir("OpenADGrasp-v0") / "eval" / "train"  # a Grasp evaluation of another policy
+    out = tmp_path / "hub"
+    assert main(["policy", "export-hub", str(src), str(out), "--repo-id", REPO, "--report", str(grasp)]) == 2
+    err = capsys.readouterr().err
+    assert f"evaluation report {grasp} is of policy 'runs/grasp/bc4_v2' on OpenADGrasp-v0, not of {src} " \
+           f"(trained on {ENV})" in err, err
+    assert not out.exists()
+    # another Touch policy (the shipped one with one weight changed), exported with the report of the shipped one
+    other = tmp_path / "other"
+    other.mkdir()
+    for f in ("policy.json", "vecnormalize.pkl"):
+        shutil.copyfile(src / f, other / f)
+    model = PPO.load(str(src / "model.zip"), device="cpu")
+    with torch.no_grad():
+        next(model.policy.parameters()).add_(1.0)
+    model.save(str(other / "model.zip"))
+    with pytest.raises(ValueError, match=rf"report {report} is of policy 'default' \({src}, another model.zip\) "
+                                         rf"on {ENV}, not of {other} \(trained on {ENV}\)"):
+        export_hub(other, out, REPO, [report])
+    # a baseline's report is never a trained policy's
+    random_report = tmp_path / "random"
+    assert main(["evaluate", "--env", ENV, "--policy", "random", "--episodes", "1", "--perception", "oracle",
+                 "--out", str(random_report), "--no-progress"]) == 0
+    with pytest.raises(ValueError, match=r"is of policy 'random' \(a baseline\)"):
+        export_hub(src, out, REPO, [report, random_report])
+    # a report naming a folder that is not here is not taken on trust
+    summary = json.loads((report / "summary.json").read_text())
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "summary.json").write_text(json.dumps({**summary, "meta": {**summary["meta"], "policy": "runs/gone"}}))
+    with pytest.raises(ValueError, match=r"is of policy 'runs/gone' \(not found here\)"):
+        export_hub(src, out, REPO, [elsewhere])
+    assert not out.exists()
+    # the same policy given as another path (a copy of the folder, the folder's model.zip) is accepted
+    copy_ = tmp_path / "copy"
+    shutil.copytree(src, copy_, ignore=shutil.ignore_patterns("eval", "routes"))
+    assert export_hub(copy_, out, REPO, [report]).headline.n == 2
+    (elsewhere / "summary.json").write_text(json.dumps({**summary, "meta": {**summary["meta"],
+                                                                           "policy": str(src / "model.zip")}}))
+    assert export_hub(copy_, tmp_path / "hub2", REPO, [elsewhere]).headline.n == 2
+
+
+def test_import_refuses_a_hub_folder_without_the_vecnormalize_it_needs(tmp_path, report):
+    hub = export_hub(shipped_policy_dir(ENV), tmp_path / "hub", REPO, [report]).out
+    (hub / "vec_normalize.pkl").unlink()
+    out = tmp_path / "imported"
+    with pytest.raises(FileNotFoundError, match=rf"{hub} has no vec_normalize\.pkl, but its policy\.json says"):
+        import_hub(hub, out)
+    assert not out.exists()
