@@ -15,6 +15,10 @@ Subclasses (the tasks) say what success and reward are.
 Keywords (all ``gymnasium.make`` keywords go to :class:`~openad_gym.envs.config.EnvConfig`): see its fields;
 a task's own defaults (``envs/registration.py: ENV_DEFAULTS``, the Grasp primitive) come under the
 caller's, whether the env is made by ``gymnasium.make`` or by its class.
+
+Copies (``pickle``, ``copy.deepcopy``; ``copy.copy`` is refused): the copy is built again from the
+same keywords (the detector loaded again from its checkpoint) and takes the episode's state, the
+simulation's full ``MjData`` included, so mid-episode it steps on exactly as the original.
 """
 
 from __future__ import annotations
@@ -85,6 +89,35 @@ class Episode:
         return PerceptionGoal(self.goal.phrase, self.goal.affordance, self.obj, reachable=len(self.reachable) > 0)
 
 
+_ALLOCATION_FIELDS = frozenset({"narena", "nbuffer", "pbase", "pstack", "threadpool"})
+
+
+class _SimState:
+    """The episode's ``MjData`` as a copy of the env carries it.
+
+    MuJoCo 4.2's own ``MjData`` pickle drops scalar fields, among them the sleep bookkeeping
+    (``nbody_awake``, ``ntree_awake``, ``nv_awake``) and the arena's ``parena``: an unpickled copy
+    of a scene with a sleeping object stops in ``mj_step`` ("mj_sleep: found sleeping tree"). So
+    every settable scalar field (but the allocation sizes, which the model fixes) goes along and
+    is set back. A deep copy (``mj_copyData``) keeps them anyway.
+    """
+
+    def __init__(self, data: mujoco.MjData) -> None:
+        self.data = data
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.data
+        scalars = {name: getattr(d, name) for name, prop in vars(type(d)).items()
+                   if isinstance(prop, property) and prop.fset is not None and name not in _ALLOCATION_FIELDS
+                   and isinstance(getattr(d, name), (int, float))}
+        return {"data": d, "scalars": scalars}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.data = state["data"]
+        for name, value in state["scalars"].items():
+            setattr(self.data, name, value)
+
+
 @dataclass(frozen=True)
 class PendingReset:
     """A reset stopped before the detector (:meth:`OpenADBaseEnv.begin_reset`)."""
@@ -117,6 +150,7 @@ class OpenADBaseEnv(gymnasium.Env):
     """The Gymnasium id of this task: its ``ENV_DEFAULTS`` apply when the class is made directly too."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self._init_args = (render_mode, dict(kwargs))  # what a copy is built again from (__setstate__)
         self.renderer = EnvRenderer(render_mode, (320, 240))  # validates render_mode first
         self.render_mode = render_mode
         self.cfg = cfg = self.config_class.from_kwargs({**ENV_DEFAULTS.get(self.env_id, {}), **kwargs})
@@ -168,6 +202,43 @@ class OpenADBaseEnv(gymnasium.Env):
         self._resets = 0
         self._observable = False
         self._ended = False
+
+    # Copies (pickle, copy.deepcopy) ----------------------------------------------------------------
+    _REBUILT = frozenset({"renderer", "cfg", "scene_cfg", "dt", "metadata", "sampler", "goals", "detector",
+                          "perceiver", "_text_encoder", "obs_cfg", "observer", "obs_builder", "observation_space",
+                          "action_space", "scene", "_reader"})
+    """What a copy builds again from the make() keywords instead of copying: the MuJoCo scene (its
+    ``MjSpec`` cannot be pickled), the detector (loaded again from its checkpoint), the cameras and
+    renderers (GL contexts), the spaces and the samplers. Every other attribute is episode state
+    and is copied: the controller and the commanded target, the failure check, the episode and its
+    perceived view and region, the last observation, the counters, the RNG, the task's own state."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The make() keywords and the episode's state; mid-episode, the simulation's full ``MjData``
+        (a copy steps on exactly as the original: same observations and rewards for the same actions)."""
+        state = {k: v for k, v in self.__dict__.items() if k not in self._REBUILT}
+        state["_sim"] = None if self.episode is None else _SimState(self.scene.data)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        render_mode, kwargs = state["_init_args"]
+        self.__init__(render_mode=render_mode, **kwargs)
+        state = dict(state)
+        sim = state.pop("_sim")
+        self.__dict__.update(state)
+        if sim is not None:  # the scene with the episode's object, then the simulation state as it was
+            x, y, yaw = self.episode.pose
+            self.scene.set_object(self.episode.obj, (x, y), yaw)
+            model, sim = self.scene.model, sim.data
+            if (sim.qpos.size, sim.qvel.size, sim.ctrl.size, sim.act.size) != (model.nq, model.nv, model.nu, model.na):
+                raise RuntimeError(f"the copied simulation state does not fit the rebuilt scene of the episode's "
+                                   f"{self.episode.category} (nq, nv, nu, na differ); the copy cannot go on")
+            mujoco.mj_copyData(self.scene.data, model, sim)
+            self._reader = self._contact_reader()
+
+    def __copy__(self):
+        raise TypeError(f"copy.copy({type(self).__name__}) would share the episode's controller, RNG and counters "
+                        f"with the original; use copy.deepcopy(env) or pickle for an independent copy")
 
     # Construction helpers ------------------------------------------------------------------------
     def _load_detector(self):
@@ -237,8 +308,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self._observable = bool(view.observable)
         self._ended = False
         scene = self.scene
-        self._reader = ContactReader(scene.model, scene.finger_geoms(), list(scene.object_geom_ids),
-                                     scene.object_body_id, pad_geoms=list(scene.pad_geom_ids))
+        self._reader = self._contact_reader()
         self._steps = 0
         self.failures.reset(scene)
         self._reset_task()
@@ -266,6 +336,11 @@ class OpenADBaseEnv(gymnasium.Env):
             centre_local=(np.asarray(lo) + np.asarray(hi)) / 2.0, truth=truth, pose=(float(x), float(y), float(yaw)),
             reachable=truth.reachable(scene.model, scene.data, scene.object_geom_ids, obj_pos, obj_mat),
         )
+
+    def _contact_reader(self) -> ContactReader:
+        scene = self.scene
+        return ContactReader(scene.model, scene.finger_geoms(), list(scene.object_geom_ids), scene.object_body_id,
+                             pad_geoms=list(scene.pad_geom_ids))
 
     def _embed(self, phrase: str) -> np.ndarray | None:
         if self._text_encoder is None:
