@@ -1,12 +1,16 @@
 """Soak test: many random-action steps over both envs, both perceptions, two obs modes, all categories.
 
-    MUJOCO_GL=egl OMP_NUM_THREADS=1 python bench/soak.py --steps 250000 [--out runs/soak.json]
+    OMP_NUM_THREADS=1 python bench/soak.py --steps 60000 --out bench/results/soak_60k.json
 
 The configurations (OpenADTouch-v0 / OpenADGrasp-v0 x detector / oracle x state / pointcloud, all
 23 categories, the "all" goal set) take turns an episode at a time, so every one of them runs
-throughout. Prints steps, episodes, exceptions, NaN counts, observations outside the space, reset
-time percentiles and the resident memory (RSS) growth after the warm-up (``--warmup`` steps).
-Targets (issue 13): 250k steps, 0 exceptions, RSS growth < 20 MB after the first 10k steps.
+throughout. Every other keyword is the env's registered default (``envs/registration.py:
+ENV_DEFAULTS``: Grasp runs its grasp primitive, with the grasp proposal in the obs); the detector
+is the shipped checkpoint. Prints steps, episodes, exceptions, NaN counts, observations outside
+the space, reset time percentiles and the resident memory (RSS) growth after the warm-up
+(``--warmup`` steps). The JSON output (``--out``) also records the command, the commit, the
+package versions and the checkpoint's SHA-256. Targets (issue 13): 0 exceptions, RSS growth
+< 20 MB after the first 10k steps.
 """
 
 from __future__ import annotations
@@ -14,10 +18,14 @@ from __future__ import annotations
 import argparse
 import gc
 import itertools
-import json
 import os
+import platform
+import subprocess
+import sys
 import time
 import traceback
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -29,10 +37,42 @@ from openad_gym.vocabulary import CATEGORIES
 
 CONFIGS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(
     ("OpenADTouch-v0", "OpenADGrasp-v0"), ("detector", "oracle"), ("state", "pointcloud")))
-SOAK_KWARGS: dict[str, dict] = {"OpenADGrasp-v0": {"control_mode": "pd_ee_delta_pos"}}
-"""Keywords beyond the configuration: Grasp's control mode as ``bench/results/soak_250k.json``
-measured it (the env's default then; the default is now the grasp primitive, whose random
-triggers would run up to 38 control periods in one step)."""
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("openad-gym", "gymnasium", "mujoco", "mink", "daqp", "numpy", "torch", "transformers")
+
+
+def provenance() -> dict:
+    """What the numbers were measured on: command, commit, package versions, detector checkpoint, machine."""
+    from openad_gym.affordance.detector import default_checkpoint_path
+    from openad_gym.affordance.text import sha256_file
+    import torch
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.rstrip() if out.returncode == 0 else None
+
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    ckpt = default_checkpoint_path()
+    status = git("status", "--porcelain")
+    return {
+        "command": " ".join([Path(sys.executable).name] + sys.argv),
+        "commit": git("rev-parse", "HEAD"),
+        "uncommitted": None if status is None else [line[3:] for line in status.splitlines()],  # [] = clean
+        "versions": {"python": platform.python_version(), **versions},
+        "checkpoint": {"path": str(ckpt.relative_to(REPO) if ckpt.is_relative_to(REPO) else ckpt),
+                       "sha256": sha256_file(ckpt) if ckpt.is_file() else None},
+        "machine": {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+                    "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS")},
+        "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
 
 
 def rss_mb() -> float:
@@ -48,12 +88,11 @@ def _finite(obs: dict) -> bool:
 
 def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progress: bool = True) -> dict:
     """Run ``steps`` random-action steps over ``configs``; returns the counts and memory figures."""
-    envs = [gym.make(env_id, perception=perception, obs_mode=obs_mode, categories=CATEGORIES, goal_set="all",
-                     **SOAK_KWARGS.get(env_id, {}))
+    envs = [gym.make(env_id, perception=perception, obs_mode=obs_mode, categories=CATEGORIES, goal_set="all")
             for env_id, perception, obs_mode in configs]
     rng = np.random.default_rng(seed)
     counts = {"steps": 0, "episodes": 0, "exceptions": 0, "nan_obs": 0, "nan_reward": 0, "outside_space": 0,
-              "failed_resets": 0, "successes": 0}
+              "failed_resets": 0, "successes": 0, "grasp_attempts": 0}
     errors: list[str] = []
     reset_ms: list[float] = []
     rss_at_warmup = None
@@ -73,7 +112,7 @@ def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progr
             continue
         reset_ms.append((time.perf_counter() - t) * 1e3)
         counts["episodes"] += 1
-        done = False
+        done, info = False, {}
         while not done and counts["steps"] < steps:
             try:
                 action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
@@ -94,16 +133,20 @@ def soak(steps: int, warmup: int = 10_000, seed: int = 0, configs=CONFIGS, progr
                 rss_at_warmup = rss_mb()
             if counts["steps"] % 5_000 == 0:
                 rss_trace.append((counts["steps"], round(rss_mb(), 1)))
+        counts["grasp_attempts"] += int(info.get("grasp_attempts", 0))  # the primitive's closes (Grasp)
     bar.close()
     gc.collect()
     rss_end = rss_mb()
+    control_modes = [env.unwrapped.cfg.control_mode for env in envs]  # what ran (the registered defaults)
     for env in envs:
         env.close()
     q = np.percentile(reset_ms, [50, 90, 99]) if reset_ms else [float("nan")] * 3
     return {
         **counts,
         "configs": [list(c) for c in configs],
-        "env_kwargs": SOAK_KWARGS,
+        "env_kwargs": {"categories": "all 23", "goal_set": "all"},
+        "registered_defaults": {env_id: dict(gym.spec(env_id).kwargs) for env_id in sorted({c[0] for c in configs})},
+        "control_modes": {env_id: mode for env_id, mode in zip((c[0] for c in configs), control_modes)},
         "wall_s": round(time.perf_counter() - t0, 1),
         "reset_ms": {"p50": round(float(q[0]), 1), "p90": round(float(q[1]), 1), "p99": round(float(q[2]), 1)},
         "warmup_steps": warmup,
@@ -124,9 +167,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.steps < 1 or args.warmup < 0:
         parser.error(f"--steps must be >= 1 and --warmup >= 0, got {args.steps} / {args.warmup}")
+    meta = provenance()
     result = soak(args.steps, args.warmup, args.seed)
     for key in ("steps", "episodes", "exceptions", "failed_resets", "nan_obs", "nan_reward", "outside_space",
-                "successes", "wall_s"):
+                "successes", "grasp_attempts", "wall_s"):
         print(f"{key:>16}: {result[key]}")
     print(f"{'reset ms':>16}: p50 {result['reset_ms']['p50']}  p90 {result['reset_ms']['p90']}  "
           f"p99 {result['reset_ms']['p99']}")
@@ -135,7 +179,7 @@ def main() -> None:
     for err in result["errors"][:3]:
         print(err)
     if args.out:
-        write_json(args.out, result)
+        write_json(args.out, {**meta, **result})
 
 
 if __name__ == "__main__":
