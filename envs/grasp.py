@@ -17,7 +17,9 @@ Dense reward: staged (reach, align, close, lift, hold; envs/rewards.py).
 ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (the grasp primitive, docs/architecture.md; the default
 here, ``envs/registration.py: ENV_DEFAULTS``, since the shipped policy was trained with it): the policy
 moves and turns the open gripper (``dx, dy, dz, dyaw``) and decides when to grasp (last entry
-> 0). The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
+> 0). A trigger is honoured only where perceived object points lie between the open pads
+(``TRIGGER_GATE``, envs/grasp_gate.py); elsewhere it is an ordinary move that spends no attempt,
+so exploration far from the object cannot use up the episode's grasps. The grasp itself is scripted inside that one step: close for ``PRIMITIVE_CLOSE_STEPS``
 control periods, lift ``PRIMITIVE_LIFT`` m, hold until success or ``PRIMITIVE_HOLD_STEPS`` more
 periods. A failed grasp opens, rises, costs ``FAILED_GRASP_PENALTY`` and hands control back;
 after ``MAX_GRASP_ATTEMPTS`` failures the primitive is spent (triggers are ignored) and the
@@ -38,6 +40,7 @@ from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
+from openad_gym.envs.grasp_gate import TriggerGate
 from openad_gym.envs.grasp_proposal import (GraspProposal, near_entry, near_space, proposal_space, propose_grasp,
                                            yaw_of)
 from openad_gym.envs.registration import GRASP_ID
@@ -51,6 +54,7 @@ PRIMITIVE_LIFT_STEPS = 10  # control periods of the lift
 PRIMITIVE_HOLD_STEPS = 14  # control periods it may hold after the lift (success needs 10)
 PRIMITIVE_RELEASE_STEPS = 6  # control periods to open and rise after a failed grasp
 MAX_GRASP_ATTEMPTS = 3
+TRIGGER_GATE = TriggerGate()
 FAILED_GRASP_PENALTY = 0.5
 PRIMITIVE_SQUEEZE = 0.02  # m the held opening is commanded inside the width the pads closed to
 # (the scripted planner under the primitive, detector, 100 episodes from seed 5000: 0.006 m 50%,
@@ -170,9 +174,17 @@ class OpenADGraspEnv(OpenADBaseEnv):
         return obs
 
     def _step_checked(self, a: np.ndarray):
-        if self.cfg.control_mode != GRASP_PRIMITIVE or a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS:
+        if (self.cfg.control_mode != GRASP_PRIMITIVE or a[-1] <= 0.0 or self._attempts >= MAX_GRASP_ATTEMPTS
+                or not self._trigger_open()):
             return super()._step_checked(a)
         return self._grasp_primitive()
+
+    def _trigger_open(self) -> bool:
+        """Whether perceived object points lie between the open pads (envs/grasp_gate.py)."""
+        scene = self.scene
+        obj_pos, obj_mat = scene.object_frame()
+        points = obj_pos + self.view.points @ obj_mat.T
+        return TRIGGER_GATE.open(points, scene.tcp_pos, scene.tcp_mat, scene.gripper.opening(scene.data))
 
     def _grasp_primitive(self):
         """Close, lift and hold where the tool is (one env step); release and go on on failure.

@@ -202,8 +202,9 @@ def test_dagger_records_the_planners_labels_on_the_learners_states_and_tracks_it
     # the env went where the learner sent it (+x), the recorded actions are the planner's own
     assert obs["tcp_pos"][-1][0] - obs["tcp_pos"][0][0] > 0.01
     assert not np.allclose(ep.actions[:, 0], 0.5) and np.all(ep.actions[:, -1] <= 0.0)
-    # the learner's grasp (step 3) failed: the planner counts it as tried and plans away from it
-    assert env.unwrapped._attempts == 1 and planner._attempts == 2 and len(planner._tried) == 1
+    # the learner's trigger (step 3) came with nothing between the pads: the env's gate ignored it
+    # (envs/grasp_gate.py), so no attempt was spent and the planner takes nothing as tried
+    assert env.unwrapped._attempts == 0 and planner._attempts == 1 and len(planner._tried) == 0
     for i, mirror in enumerate(planner.mirrors[1:], start=1):  # its command mirror stays the env's
         world = obs["tcp_pos"][i] + gripper_to_world(obs["tcp_yaw"][i]) @ obs["tcp_command"][i]
         np.testing.assert_allclose(mirror, world, atol=1e-3)

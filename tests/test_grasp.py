@@ -134,22 +134,6 @@ def test_grasp_primitive_closes_lifts_and_holds_in_one_step():
     env.close()
 
 
-def test_failed_primitive_grasps_release_cost_and_are_spent_after_three():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp")
-    env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
-    for k in range(4):  # grasping the air, high above the bottle
-        distance = env.unwrapped.tcp_distance()
-        obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
-        assert not info["is_success"] and not term and not trunc
-        assert info["grasp_attempts"] == min(k + 1, 3)
-        assert obs["gripper"][0] > 0.9  # opened again
-        if k < 3:
-            assert r == pytest.approx(-distance - 0.5)
-        else:  # spent: a plain move step that pays minus the distance
-            assert -0.5 < r < 0.0
-    env.close()
-
-
 def test_grasp_primitive_is_for_grasp_only():
     with pytest.raises(ValueError, match="for OpenADGrasp-v0 only"):
         gym.make("OpenADTouch-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp")

@@ -10,6 +10,7 @@ import torch
 
 import openad_gym  # noqa: F401
 from openad_gym.envs.grasp_proposal import GraspProposal, half_turn, propose_grasp, yaw_of
+from openad_gym.envs.scripted import tip_action
 from openad_gym.transforms import closing_axis, rot_z
 
 torch.set_num_threads(1)
@@ -98,7 +99,21 @@ def test_following_the_proposal_grasps_and_lifts():
 def test_a_failed_grasp_moves_the_next_proposal_away():
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
     base = env.unwrapped
-    obs, info = follow(env, hover=0.06)  # over the proposal, but 6 cm too high: the pads close on air
+    obs, info = follow(env, hover=0.06)  # over the proposal, but 6 cm too high: the gate ignores the trigger
+    assert not info["is_success"] and info["grasp_attempts"] == 0 and not base._tried
+    # down to 1.9 cm above the part's perceived top under the pads: the gate's margin takes it, the pads
+    # (1.75 cm half height) close over it and fail
+    scene = base.scene
+    pos, mat = base.object_pose()
+    local = (pos + base.view.points @ mat.T - scene.tcp_pos) @ scene.tcp_mat
+    under = (np.abs(local[:, 0]) < 0.016) & (np.abs(local[:, 1]) < 0.04)
+    target = scene.tcp_pos + np.array([0.0, 0.0, 0.019 - local[under, 2].min()])
+    for _ in range(60):
+        a = tip_action(base, scene.tcp_pos, target, 0.0)
+        obs, r, term, trunc, info = env.step(np.array([*a[:3], 0.0, -1.0], dtype=np.float32))
+        if np.linalg.norm(scene.tcp_pos - target) < 0.002:
+            break
+    obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
     assert not info["is_success"] and info["grasp_attempts"] == 1
     tried = base._tried[0]
     pos, mat = base.object_pose()
