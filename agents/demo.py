@@ -56,7 +56,7 @@ def demo(s: DemoSettings) -> int:
         settings = EvalSettings(
             env_id=env_id, policy=spec, goals="all", episodes=s.episodes, seed=s.seed,
             perceptions=("detector",), out=s.out / env_id, video=s.video, progress_bar=s.progress_bar,
-            env_kwargs=dict(s.env_kwargs),
+            env_kwargs=dict(s.env_kwargs), overwrite=True,  # the demo owns its folders: a rerun replaces them
         )
         try:
             result = evaluate(settings)

@@ -106,6 +106,9 @@ def read_report(folder: Path | str, policy: str = "") -> list[Scores]:
     episodes = data.get("episodes")
     if not episodes:
         raise ValueError(f"{path} lists no episodes")
+    if data.get("partial"):
+        raise ValueError(f"{path} is a partial report ({data.get('note', 'the run was interrupted')}); "
+                         f"publish a complete one: run openad-gym evaluate to its end")
     goals = str(data.get("meta", {}).get("goals", "?"))
     stamp = datetime.datetime.fromtimestamp(path.stat().st_mtime, datetime.timezone.utc).isoformat()
     out = []

@@ -20,7 +20,8 @@ import gymnasium
 import numpy as np
 
 from openad_gym.envs.config import EnvConfig, check_placement
-from openad_gym.envs.goals import UNREACHABLE, Goal, can_draw, goals_for_category, resolve_goal_set, restrict_goals
+from openad_gym.envs.goals import (UNREACHABLE, Goal, can_draw, goals_for_category, is_seen, resolve_goal_set,
+                                  restrict_goals)
 from openad_gym.envs.scene import SceneConfig
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.vocabulary import AFFORDANCES, CATEGORY_AFFORDANCES, check_category
@@ -163,7 +164,7 @@ class EpisodeSampler:
                     f"options={{'goal': {phrase!r}, 'affordance': ...}}"
                 )
             affordance = known[0].affordance
-        return Goal(phrase, affordance, seen=phrase in AFFORDANCES)
+        return Goal(phrase, affordance, seen=is_seen(phrase, affordance))
 
     def _check_goal(self, category: str, goal: Goal) -> None:
         if self.task_affordances is not None and goal.affordance not in self.task_affordances:

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 OUT=${OUT:-runs/remeasure}
 mkdir -p "$OUT"
-E=".venv/bin/openad-gym evaluate --no-progress --perception detector,oracle"
+E=".venv/bin/openad-gym evaluate --no-progress --overwrite --perception detector,oracle"
 touch_stream() {
     $E --env OpenADTouch-v0 --policy assets/policies/OpenADTouch-v0 --goals train --episodes 200 --seed 1000 --out $OUT/touch_train
     $E --env OpenADTouch-v0 --policy assets/policies/OpenADTouch-v0 --goals synonyms --episodes 200 --seed 2000 --out $OUT/touch_synonyms

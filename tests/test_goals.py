@@ -161,3 +161,16 @@ def test_goal_file_encodings(tmp_path):
     latin.write_bytes("tenir la tasse à l'anse: grasp\n".encode("latin-1"))
     with pytest.raises(ValueError, match=r"goal file .*latin.txt is not UTF-8 text"):
         load_goal_file(latin)
+
+
+def test_a_reset_option_goal_is_seen_only_for_its_own_affordance():
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256)
+    _, info = env.reset(seed=0, options={"category": "Mug", "goal": "grasp", "affordance": "pourable"})
+    assert info["goal_seen"] is False  # "grasp" was trained as grasp, not as pourable
+    _, info = env.reset(seed=0, options={"category": "Mug", "goal": "grasp", "affordance": "grasp"})
+    assert info["goal_seen"] is True
+    env.close()

@@ -197,3 +197,13 @@ def test_import_refuses_a_hub_folder_without_the_vecnormalize_it_needs(tmp_path,
     with pytest.raises(FileNotFoundError, match=rf"{hub} has no vec_normalize\.pkl, but its policy\.json says"):
         import_hub(hub, out)
     assert not out.exists()
+
+
+def test_a_partial_report_is_not_published(tmp_path, report):
+    part = tmp_path / "partial"
+    shutil.copytree(report, part)
+    data = json.loads((part / "summary.json").read_text())
+    data.update(partial=True, note="interrupted after 1 of 2 episodes")
+    (part / "summary.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="partial report .*interrupted after 1 of 2 episodes"):
+        read_report(part)
