@@ -1,4 +1,4 @@
-"""The agents' subcommands: ``openad-gym train``, ``openad-gym evaluate``, ``openad-gym demo``,
+"""The agents' subcommands: ``openad-gym train``, ``openad-gym curves``, ``openad-gym evaluate``, ``openad-gym demo``,
 ``openad-gym policy export-hub | import-hub`` (agents/hub.py), ``openad-gym demos collect | info | bc``
 (agents/demos.py, agents/bc.py)."""
 
@@ -47,6 +47,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--freeze-normalization", action="store_true",
                    help="with --resume: keep the checkpoint's observation and reward normalisation statistics "
                         "fixed (fine-tuning a behaviour-cloned policy)")
+    p.add_argument("--route", default="ppo_scratch",
+                   help="route name of the run's learning curve (curves.csv; default ppo_scratch)")
+    p.add_argument("--curve-every", type=int, default=100_000, metavar="STEPS",
+                   help="env steps between learning-curve evaluations on the same validation episodes "
+                        "(seeds 5000+, agents/curves.py; 0: no curve; default 100000)")
+    p.add_argument("--curve-episodes", type=int, default=50, help="validation episodes per curve point (default 50)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
                    help="sb3 (default) or rllib: PPO with rollouts on Ray env runners (agents/rllib_train.py)")
@@ -75,6 +81,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--ray-workers", type=int, default=None, help="Ray workers (default: one per cluster CPU)")
     e.set_defaults(func=_evaluate)
 
+    c = sub.add_parser("curves", help="gather runs' learning curves into one curves.csv and curves.png")
+    c.add_argument("runs", nargs="+", type=Path, help="run folders (or curves.csv files) of openad-gym train")
+    c.add_argument("--out", type=Path, required=True, help="folder for curves.csv and curves.png (a policy folder)")
+    c.set_defaults(func=_curves)
+
     d = sub.add_parser("demo", help="the main job: shipped policies on both envs, success table + chart")
     d.add_argument("--episodes", type=int, default=30, help="episodes per env")
     d.add_argument("--seed", type=int, default=0)
@@ -99,6 +110,7 @@ def _train(args: argparse.Namespace) -> int:
 
         return train_from_args(args)
     from openad_gym.agents.config import HYPERPARAMS_DIR
+    from openad_gym.agents.curves import CurveSettings
     from openad_gym.agents.train import TrainSettings, train
 
     result = train(TrainSettings(
@@ -108,6 +120,8 @@ def _train(args: argparse.Namespace) -> int:
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
         progress_bar=not args.no_progress, pregrasp_starts=args.pregrasp_starts, pregrasp_until=args.pregrasp_until,
         freeze_normalization=args.freeze_normalization,
+        curve=None if args.curve_every == 0 else CurveSettings(route=args.route, every=args.curve_every,
+                                                               episodes=args.curve_episodes),
     ))
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.num_timesteps} steps in {result.wall_s:.0f} s; run folder {result.out}"
@@ -134,6 +148,17 @@ def _evaluate(args: argparse.Namespace) -> int:
               + (f"partial report in {args.out}" if args.out is not None else "nothing written (no --out)"),
               file=sys.stderr)
         return 130
+    return 0
+
+
+def _curves(args: argparse.Namespace) -> int:
+    from openad_gym.agents.curves import collect_curves, curve_bands, read_curve_rows
+
+    csv_path, png = collect_curves(args.runs, args.out)
+    for route, pts in curve_bands(read_curve_rows(csv_path)).items():
+        t, mean, lo, hi, seeds = pts[-1]
+        print(f"{route}: {seeds} seed(s), at {t} steps {mean:.1%} (min {lo:.1%}, max {hi:.1%})")
+    print(f"wrote {csv_path}, {png}")
     return 0
 
 

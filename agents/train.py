@@ -8,6 +8,7 @@ One run folder holds everything::
     best/              the policy with the best eval success rate
     final/             the policy at the end of training
     evaluations.npz    SB3's evaluation log
+    curves.csv         success on the same validation episodes every ``curve_every`` steps (agents/curves.py)
 
 Resuming from a checkpoint (or a run folder: its newest checkpoint) restores the weights, the
 optimiser, the normalisation statistics and the step count, and trains up to the same total
@@ -37,6 +38,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
 from openad_gym.agents.curriculum import PregraspCurriculum, PregraspStarts, check_share, pregrasp_share
+from openad_gym.agents.curves import CURVES_FILE, CurveCallback, CurveSettings
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
@@ -72,6 +74,7 @@ class TrainSettings:
     pregrasp_starts: float = 0.0  # Grasp curriculum: share of episodes starting over the proposal (agents/curriculum.py)
     pregrasp_until: int = 0       # ... falling linearly to 0 at this env step
     freeze_normalization: bool = False  # keep a resumed checkpoint's VecNormalize statistics fixed (fine-tuning)
+    curve: CurveSettings | None = None  # a learning curve (curves.csv); the CLI's default: every 100k steps
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
@@ -244,6 +247,8 @@ def train(s: TrainSettings) -> TrainResult:
             eval_env, out / "best", meta, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             n_eval_episodes=cfg.eval_episodes, log_path=out,
         )
+        curve = None if s.curve is None else CurveCallback(out / CURVES_FILE, s.curve, s.env_id, cfg.env_kwargs,
+                                                            s.seed)
         # Nothing was written up to here: a refused run leaves --out as it found it.
         run_info = {
             "command": " ".join(sys.argv), "settings": {k: str(v) for k, v in vars(s).items()},
@@ -269,7 +274,7 @@ def train(s: TrainSettings) -> TrainResult:
             if remaining > 0:
                 # With reset_num_timesteps=False SB3 trains while num_timesteps < num_timesteps +
                 # remaining, i.e. up to the budget, exactly as an uninterrupted run does.
-                callbacks = [checkpoint, evaluator]
+                callbacks = [checkpoint, evaluator] + ([curve] if curve is not None else [])
                 if curriculum:
                     callbacks.append(PregraspCurriculum(s.pregrasp_starts, s.pregrasp_until))
                 model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),

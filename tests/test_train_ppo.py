@@ -161,7 +161,7 @@ def test_sigint_stops_the_cli_with_exit_code_130_and_a_resumable_checkpoint(toy_
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # a real Ctrl-C below
     out = tmp_path / "run"
     args = ["train", "--env", toy_env_id, "--hyperparams", str(toy_hp), "--out", str(out), "--seed", "3",
-            "--no-progress"]
+            "--no-progress", "--curve-every", "0"]  # no curve: its eval env would take the SIGINT first
     assert main(args + ["--env-kwargs", '{"sigint_at": 150}']) == 130
     captured = capsys.readouterr()
     assert "interrupted at" in captured.err and "interrupted: 256 steps" in captured.out
