@@ -24,8 +24,10 @@ def _build(out: Path, workers: int, *extra: str) -> subprocess.Popen:
            "--shapes-per-category", "5000", "--views", "1", "--categories", "Mug", "--points", "64",
            "--workers", str(workers), "--no-progress", *extra]
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), OMP_NUM_THREADS="1")
+    # SIGINT back to its default in the child: a shell that starts the tests in the background hands
+    # them SIGINT ignored, and Python then never turns it into KeyboardInterrupt
     return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for_shapes(proc: subprocess.Popen, parent: Path, name: str, timeout: float = 60.0) -> None:
