@@ -25,18 +25,24 @@ from openad_gym.control.grasp_planner import GripperGeometry
 class TriggerGate:
     """When a trigger is honoured: at least ``min_points`` perceived points between the open pads.
 
-    ``margin`` (m) widens the pads' box along tool x and z (the perceived cloud is sparse: 2,048
-    points over the object, a few millimetres apart)."""
+    ``width_margin`` and ``height_margin`` (m) widen the pads' box along tool x and z: the
+    perceived cloud is sparse (2,048 points over the object, a few millimetres apart) and a thin
+    rim's top is barely sampled, so its nearest perceived points can lie on the wall below it.
+    Shipped Grasp clone, detector, the first 20 validation episodes from seed 1000: no gate 9,
+    ``height_margin`` 5 mm 9, 15 mm 10, 30 mm 10 successes; 30 random steps in 20 episodes spent 60
+    attempts without the gate and 2 with it at 15 or 30 mm."""
 
     min_points: int = 3
-    margin: float = 0.005
+    width_margin: float = 0.005
+    height_margin: float = 0.015
     geometry: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:
         if self.min_points < 1:
             raise ValueError(f"TriggerGate.min_points must be >= 1, got {self.min_points}")
-        if not self.margin >= 0.0:
-            raise ValueError(f"TriggerGate.margin must be >= 0 m, got {self.margin}")
+        for name in ("width_margin", "height_margin"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"TriggerGate.{name} must be >= 0 m, got {getattr(self, name)}")
 
     def points_between_pads(self, points: np.ndarray, tcp_pos: np.ndarray, tcp_mat: np.ndarray,
                             opening: float) -> int:
@@ -44,8 +50,8 @@ class TriggerGate:
         g = self.geometry
         local = (np.asarray(points, dtype=float) - np.asarray(tcp_pos, dtype=float)) @ np.asarray(tcp_mat, dtype=float)
         inside = ((np.abs(local[:, 1]) < 0.5 * opening)
-                  & (np.abs(local[:, 0]) < g.pad_half_width + self.margin)
-                  & (np.abs(local[:, 2]) < g.pad_half_height + self.margin))
+                  & (np.abs(local[:, 0]) < g.pad_half_width + self.width_margin)
+                  & (np.abs(local[:, 2]) < g.pad_half_height + self.height_margin))
         return int(np.count_nonzero(inside))
 
     def open(self, points: np.ndarray, tcp_pos: np.ndarray, tcp_mat: np.ndarray, opening: float) -> bool:

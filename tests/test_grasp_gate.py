@@ -25,7 +25,7 @@ def tool_mat(yaw: float) -> np.ndarray:
 
 
 def test_gate_counts_the_points_between_the_pads_in_the_tool_frame():
-    gate = TriggerGate(min_points=2, margin=0.0)
+    gate = TriggerGate(min_points=2, width_margin=0.0, height_margin=0.0)
     tcp = np.array([0.6, 0.1, 0.2])
     mat = tool_mat(np.pi / 2)  # closing axis along world -x
     between = tcp + np.array([[0.03, 0.0, 0.0], [-0.03, 0.005, 0.01]])  # 3 cm along the stroke, inside the pads
@@ -38,10 +38,11 @@ def test_gate_counts_the_points_between_the_pads_in_the_tool_frame():
     assert gate.points_between_pads(cloud, tcp, mat, opening=0.05) == 0  # a narrower stroke misses them
     assert not gate.open(cloud[2:], tcp, mat, opening=0.085)
     assert gate.points_between_pads(cloud, tcp, tool_mat(0.0), opening=0.085) == 1  # turned 90 deg: only beside_pads
-    assert TriggerGate(min_points=2, margin=0.005).points_between_pads(below_pads, tcp, mat, 0.085) == 1
+    assert TriggerGate(min_points=2, height_margin=0.005).points_between_pads(below_pads, tcp, mat, 0.085) == 1
 
 
-@pytest.mark.parametrize("bad, match", [({"min_points": 0}, "min_points"), ({"margin": -0.001}, "margin")])
+@pytest.mark.parametrize("bad, match", [({"min_points": 0}, "min_points"), ({"width_margin": -0.001}, "width_margin"),
+                                        ({"height_margin": -1.0}, "height_margin")])
 def test_gate_refuses_bad_settings_by_name(bad, match):
     with pytest.raises(ValueError, match=match):
         TriggerGate(**bad)
