@@ -152,7 +152,8 @@ def test_a_report_of_another_env_or_another_policy_is_refused(tmp_path, report, 
     out = tmp_path / "hub"
     assert main(["policy", "export-hub", str(src), str(out), "--repo-id", REPO, "--report", str(grasp)]) == 2
     err = capsys.readouterr().err
-    assert f"evaluation report {grasp} is of policy 'runs/grasp/bc4_v2' on OpenADGrasp-v0, not of {src} " \
+    said = json.loads((grasp / "summary.json").read_text())["meta"]["policy"]
+    assert f"evaluation report {grasp} is of policy {said!r} on OpenADGrasp-v0, not of {src} " \
            f"(trained on {ENV})" in err, err
     assert not out.exists()
     # another Touch policy (the shipped one with one weight changed), exported with the report of the shipped one
