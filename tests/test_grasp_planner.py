@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from openad_gym.control.grasp_planner import evaluate_grasp, plan_grasp, plan_touch
+from openad_gym.control.grasp_planner import evaluate_grasp, grasp_reach, plan_grasp, plan_touch
 from openad_gym.transforms import closing_axis
 
 
@@ -160,3 +160,24 @@ def test_a_flared_rim_is_pinched_from_above_its_top_so_both_pads_meet_the_rim_ba
     plan = plan_grasp(pts, scores, table_z=0.0, yaws=yaws)
     assert plan.feasible and plan.region_score == 1.0
     assert abs(plan.centre[2] - (0.06 + 0.006)) < 0.002  # the tool centre above the top
+
+
+def test_points_beyond_the_grasp_reach_never_change_a_grasp():
+    # plan_grasp evaluates each candidate on the points within grasp_reach of it: the same plan as on
+    # the whole cloud, at every height and yaw, feasible or not
+    rng = np.random.default_rng(4)
+    cloud = np.concatenate([rng.uniform([-0.04, -0.015, 0.0], [0.04, 0.015, 0.08], (600, 3)),  # a bar
+                            rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 0.15], (600, 3))])  # clutter around it
+    scores = rng.uniform(0, 1, len(cloud))
+    compared = feasible = 0
+    for _ in range(200):
+        centre = np.array([*rng.uniform(-0.05, 0.05, 2), rng.uniform(0.03, 0.09)])
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        near = np.linalg.norm(cloud[:, :2] - centre[:2], axis=1) <= grasp_reach()
+        whole, cropped = evaluate_grasp(cloud, scores, centre, yaw, 0.0), evaluate_grasp(cloud[near], scores[near], centre, yaw, 0.0)
+        assert (whole.feasible, whole.width, whole.region_score) == (cropped.feasible, cropped.width, cropped.region_score)
+        np.testing.assert_array_equal(whole.centre, cropped.centre)
+        compared += 1
+        feasible += whole.feasible
+    assert compared == 200 and feasible > 10  # both kinds of grasp were compared
+    assert grasp_reach() < 0.07  # the crop leaves out most of a 40 cm scene

@@ -108,6 +108,12 @@ def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, y
     return GraspPlan(centred, yaw, width, region_score, bool(fits))
 
 
+def grasp_reach(geom: GripperGeometry = GripperGeometry()) -> float:
+    """Horizontal distance (m) from the tool centre beyond which no point takes part in
+    :func:`evaluate_grasp` at any height or yaw: past the outer face of a fully open finger."""
+    return float(np.hypot(geom.max_opening / 2 + geom.finger_thickness, geom.pad_half_width + geom.clearance)) + 1e-6
+
+
 def complete_by_symmetry(points: np.ndarray, scores: np.ndarray, centre: np.ndarray,
                          view_dir: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The cloud plus its mirror image through the vertical plane across the view at ``centre``.
@@ -143,15 +149,20 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
     best: GraspPlan | None = None
     best_key = (-1.0,)
     tried = np.asarray(exclude, dtype=float).reshape(-1, 3) if exclude else np.zeros((0, 3))
+    reach = grasp_reach(geom)
     for c in _candidates(points[:n_seen], scores[:n_seen], max_candidates, rng):
         if len(tried) and np.min(np.linalg.norm(tried[:, :2] - c[:2], axis=1)) < exclusion:
             continue
-        column = np.linalg.norm(points[:, :2] - c[:2], axis=1) < 0.015
+        horizontal = np.linalg.norm(points[:, :2] - c[:2], axis=1)
+        column = horizontal < 0.015
         top = float(points[column, 2].max()) if column.any() else float(c[2])
+        # only points within the fingers' reach can count at any height or yaw: evaluate on those
+        near = horizontal <= reach
+        near_points, near_scores = points[near], scores[near]
         for depth in depths:
             z = max(top - depth, table_z + geom.pad_half_height + geom.table_gap)
             for yaw in yaws:
-                plan = evaluate_grasp(points, scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
+                plan = evaluate_grasp(near_points, near_scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
                 if not plan.feasible:
                     continue
                 # region contacts first, then the narrowest part (a wall pinched across, not a
