@@ -81,31 +81,45 @@ height is at an end, so a bar is taken by its end, closing across its corner
 def evaluate_grasp(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaw: float,
                    table_z: float, geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
     """How good a top-down grasp at ``centre`` (tool-centre position) and ``yaw`` would be."""
-    u = closing_axis(yaw)
-    v = np.array([u[1], -u[0], 0.0])
+    return evaluate_grasps(points, scores, centre, np.array([yaw], dtype=float), table_z, geom)[0]
+
+
+def evaluate_grasps(points: np.ndarray, scores: np.ndarray, centre: np.ndarray, yaws: np.ndarray,
+                    table_z: float, geom: GripperGeometry = GripperGeometry()) -> list[GraspPlan]:
+    """:func:`evaluate_grasp` at each of ``yaws`` (one pass over the points for all of them)."""
+    yaws = np.asarray(yaws, dtype=float)
+    u = np.column_stack([-np.sin(yaws), np.cos(yaws)])  # closing axes (transforms.closing_axis), horizontal
     rel = points - centre
-    s, t, dz = rel @ u, rel @ v, rel[:, 2]
+    s = rel[:, :2] @ u.T  # (N, yaws): along the closing axis
+    t = rel[:, :2] @ np.column_stack([u[:, 1], -u[:, 0]]).T  # across it
+    dz = rel[:, 2:3]
     half_open = geom.max_opening / 2
     in_width = np.abs(t) < geom.pad_half_width + geom.clearance
-    pad_band = np.abs(dz) < geom.pad_half_height
-    squeezed = in_width & pad_band & (np.abs(s) < half_open - geom.clearance)
+    squeezed = in_width & (np.abs(dz) < geom.pad_half_height) & (np.abs(s) < half_open - geom.clearance)
     # the fingers come down outside the squeezed part: nothing may stand there above the pad tips
     finger_band = (np.abs(s) >= half_open - geom.clearance) & (np.abs(s) <= half_open + geom.finger_thickness)
     blockers = in_width & finger_band & (dz > -geom.pad_half_height - geom.clearance)
     low_ok = centre[2] - geom.pad_half_height > table_z + geom.table_gap - 1e-6
-    if squeezed.sum() < 3 or blockers.sum() > 1 or not low_ok:
-        return GraspPlan(centre, yaw, 0.0, 0.0, False)
-    s_in = s[squeezed]
-    lo, hi = float(s_in.min()), float(s_in.max())
-    width = hi - lo
-    near_lo = squeezed & (s <= lo + 0.006)
-    near_hi = squeezed & (s >= hi - 0.006)
-    # the mean score (not the share >= 0.5) of what each pad meets: the most confident region
-    # wins (detector 53.5% -> 68.5%, oracle 76.5% -> 79%, 200 episodes)
-    region_score = float(min(np.mean(np.minimum(scores[near_lo], 1.0)), np.mean(np.minimum(scores[near_hi], 1.0))))
-    centred = centre + u * (lo + hi) / 2  # the coupled fingers centre the part between them
-    fits = width < geom.max_opening - 2 * geom.clearance
-    return GraspPlan(centred, yaw, width, region_score, bool(fits))
+    ok = (squeezed.sum(axis=0) >= 3) & (blockers.sum(axis=0) <= 1) & low_ok
+    plans = []
+    for k, yaw in enumerate(yaws):
+        if not ok[k]:
+            plans.append(GraspPlan(centre, float(yaw), 0.0, 0.0, False))
+            continue
+        sk, squeezed_k = s[:, k], squeezed[:, k]
+        s_in = sk[squeezed_k]
+        lo, hi = float(s_in.min()), float(s_in.max())
+        width = hi - lo
+        near_lo = squeezed_k & (sk <= lo + 0.006)
+        near_hi = squeezed_k & (sk >= hi - 0.006)
+        # the mean score (not the share >= 0.5) of what each pad meets: the most confident region
+        # wins (detector 53.5% -> 68.5%, oracle 76.5% -> 79%, 200 episodes)
+        region_score = float(min(np.mean(np.minimum(scores[near_lo], 1.0)), np.mean(np.minimum(scores[near_hi], 1.0))))
+        axis = np.array([u[k, 0], u[k, 1], 0.0])
+        centred = centre + axis * (lo + hi) / 2  # the coupled fingers centre the part between them
+        fits = width < geom.max_opening - 2 * geom.clearance
+        plans.append(GraspPlan(centred, float(yaw), width, region_score, bool(fits)))
+    return plans
 
 
 def grasp_reach(geom: GripperGeometry = GripperGeometry()) -> float:
@@ -161,8 +175,7 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
         near_points, near_scores = points[near], scores[near]
         for depth in depths:
             z = max(top - depth, table_z + geom.pad_half_height + geom.table_gap)
-            for yaw in yaws:
-                plan = evaluate_grasp(near_points, near_scores, np.array([c[0], c[1], z]), float(yaw), table_z, geom)
+            for plan in evaluate_grasps(near_points, near_scores, np.array([c[0], c[1], z]), yaws, table_z, geom):
                 if not plan.feasible:
                     continue
                 # region contacts first, then the narrowest part (a wall pinched across, not a
