@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from openad_gym.agents.policy_io import (META_FILE, MODEL_FILE, VECNORM_FILE, check_policy_folder, normalizes_obs,
+from openad_gym.agents.policy_io import (META_FILE, MODEL_FILE, VECNORM_FILE, check_policy_folder, check_vecnormalize,
                                          read_meta, resolve_policy_dir)
 from openad_gym.atomic import atomic_dir, write_json, write_text
 
@@ -372,11 +372,8 @@ def import_hub(folder: Path | str, out: Path | str, overwrite: bool = False) -> 
         raise FileNotFoundError(f"no such folder: {folder}")
     if (folder / META_FILE).is_file():
         meta = read_meta(folder)
-        if normalizes_obs(meta) and not (folder / HUB_VECNORM_FILE).is_file():
-            raise FileNotFoundError(
-                f"{folder} has no {HUB_VECNORM_FILE}, but its {META_FILE} says the policy was trained on "
-                f"normalised observations (normalize: {meta['normalize']}); without those statistics it would "
-                f"act on raw observations. Download the whole Hub folder (hf download REPO --local-dir DIR)")
+        check_vecnormalize(folder, meta, HUB_VECNORM_FILE,
+                           fix="Download the whole Hub folder (hf download REPO --local-dir DIR)")
         zip_path = folder / f"{model_name(str(meta.get('algo', 'ppo')).lower(), str(meta['env_id']))}.zip"
         if not zip_path.is_file():
             raise FileNotFoundError(f"{folder} has {META_FILE} but no {zip_path.name}")

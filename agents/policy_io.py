@@ -115,15 +115,17 @@ def normalizes_obs(meta: dict[str, Any]) -> bool:
     return norm is True
 
 
-def check_vecnormalize(directory: Path | str, meta: dict[str, Any]) -> None:
-    """Raise a FileNotFoundError naming ``vecnormalize.pkl`` when the folder lacks it but its
-    ``policy.json`` (``meta``) says the policy was trained on normalised observations."""
+def check_vecnormalize(directory: Path | str, meta: dict[str, Any], file: str = VECNORM_FILE,
+                       fix: str = f"Copy the {VECNORM_FILE} saved beside its {MODEL_FILE}") -> None:
+    """Raise a FileNotFoundError naming ``file`` (``vecnormalize.pkl``; a Hub folder's is
+    ``vec_normalize.pkl``) when the folder lacks it but its ``policy.json`` (``meta``) says the
+    policy was trained on normalised observations; ``fix`` says how to mend it."""
     directory = Path(directory)
-    if normalizes_obs(meta) and not (directory / VECNORM_FILE).is_file():
+    if normalizes_obs(meta) and not (directory / file).is_file():
         raise FileNotFoundError(
-            f"policy folder {directory} has no {VECNORM_FILE}, but its {META_FILE} says it was trained on "
+            f"policy folder {directory} has no {file}, but its {META_FILE} says it was trained on "
             f"normalised observations (normalize: {meta['normalize']}); without those statistics it would act "
-            f"on raw observations. Copy the {VECNORM_FILE} saved beside its {MODEL_FILE}")
+            f"on raw observations. {fix}")
 
 
 def load_vecnormalize(directory: Path | str, meta: dict[str, Any] | None = None) -> Any | None:
