@@ -5,7 +5,7 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=${OMP_NUM_THREADS:-2} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 status=0
-.venv/bin/python -m pytest "$@" || status=$?
+.venv/bin/python -m pytest --durations=25 "$@" || status=$?
 # tests/test_rllib.py needs RLlib, which lives in .venv-rllib (scripts/setup.sh); the main venv
 # skips it. It runs there next, unless the arguments name test files (then they say what runs).
 named=0

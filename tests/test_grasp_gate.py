@@ -149,4 +149,5 @@ def test_the_teacher_still_finishes_after_random_exploration_50_episodes(env_id,
     seeds = range(3000, 3050)
     fresh, _ = random_then(env_id, teacher, seeds, random_steps=0)
     after, _ = random_then(env_id, teacher, seeds, random_steps=30)
+    print(f"{env_id} {teacher}: {fresh}/50 from the start, {after}/50 after 30 random steps")  # -s shows it
     assert after >= 0.8 * fresh, (after, fresh)
