@@ -1,7 +1,8 @@
 """How close ``openad-gym train``'s loop comes to the env's own speed, measured in one run.
 
     MUJOCO_GL=egl python bench/bench_train_loop.py [--env OpenADTouch-v0] [--n-envs 1,2,4,8]
-        [--timesteps 4096] [--env-steps 2000] [--obs-mode state] [--no-progress]
+        [--timesteps 4096] [--env-steps 2000] [--obs-mode state] [--scene-pool SIZE,REUSE|off]
+        [--vec-env dummy|subproc] [--no-progress]
 
 For each ``--n-envs`` value it first times the env alone (one ``gymnasium.make`` env, unwrapped,
 random actions, 100-step episodes with their resets, as the time limit gives in training: the
@@ -22,7 +23,8 @@ file, the checkpoint and evaluation callbacks with frequencies beyond the run) a
 All rates use the process's CPU time (one thread; on a shared machine CPU time estimates what
 an idle core gives; wall-clock rates are printed too). ``rollout_ratio`` is the rollout's steps/s
 (collect_rollouts, updates excluded) over the env-alone steps/s with resets;
-``learn_ratio`` counts the updates too; ``env_share_of_rollout`` is the env's own share of the
+``learn_ratio`` counts the updates too (``--vec-env subproc`` spreads the envs over processes:
+then only the wall-clock ``learn_wall_steps_per_s`` counts); ``env_share_of_rollout`` is the env's own share of the
 rollout's time measured inside the stack (the same steps, the policy's actions). Issue #12's
 target: rollout_ratio >= 0.70. ``--rollout R`` keeps R steps per rollout for every ``--n-envs``
 (``n_steps = R // n_envs``), so only the batching changes. One JSON row per setting is printed
@@ -94,7 +96,7 @@ def env_alone(env_id: str, env_kwargs: dict, steps: int, seed: int) -> dict:
 
 
 def train_loop(env_id: str, n_envs: int, timesteps: int, seed: int, env_kwargs: dict, n_steps: int | None,
-               progress: bool) -> dict:
+               progress: bool, scene_pool: str | None = None, vec_env: str | None = None) -> dict:
     """Time ``learn`` on the stack ``agents/train.py`` builds (see the module doc)."""
     import torch
 
@@ -106,7 +108,8 @@ def train_loop(env_id: str, n_envs: int, timesteps: int, seed: int, env_kwargs: 
 
     torch.set_num_threads(1)
     cfg = resolve_config(TrainSettings(env_id, n_envs=n_envs, timesteps=timesteps, seed=seed,
-                                       env_kwargs=env_kwargs, progress_bar=progress))
+                                       env_kwargs=env_kwargs, progress_bar=progress, scene_pool=scene_pool,
+                                       vec_env=vec_env))
     kwargs = cfg.sb3_kwargs()
     if n_steps is not None:
         kwargs["n_steps"] = n_steps
@@ -179,12 +182,19 @@ def main() -> None:
     p.add_argument("--env-steps", type=int, default=2000, help="steps of the env-alone timing")
     p.add_argument("--obs-mode", default=None, help="env obs_mode (default: the YAML's env_kwargs)")
     p.add_argument("--perception", default=None, help="env perception (default: the YAML's / the env's: detector)")
+    p.add_argument("--scene-pool", default=None, help="training envs' scene pool SIZE,REUSE or 'off' (default: the YAML's)")
+    p.add_argument("--vec-env", choices=("dummy", "subproc"), default=None,
+                   help="subproc: one process per env, both cores; only the wall-clock rates mean anything then "
+                        "(the parts are the main process's CPU)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS), help="JSONL file the rows are appended to ('' : none)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args()
     import openad_gym  # noqa: F401  (registers the envs)
     from openad_gym.agents.config import load_algo_config
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from soak import provenance
 
     env_kwargs = dict(load_algo_config(args.env, "ppo").env_kwargs)
     if args.obs_mode:
@@ -195,13 +205,15 @@ def main() -> None:
     for n in [int(x) for x in args.n_envs.split(",")]:
         alone = env_alone(args.env, env_kwargs, args.env_steps, args.seed)
         n_steps = args.rollout // n if args.rollout else args.n_steps
-        loop = train_loop(args.env, n, args.timesteps, args.seed, env_kwargs, n_steps, not args.no_progress)
-        row = {"env": args.env, "env_kwargs": env_kwargs, **alone, **loop,
+        loop = train_loop(args.env, n, args.timesteps, args.seed, env_kwargs, n_steps, not args.no_progress,
+                          args.scene_pool, args.vec_env)
+        row = {"env": args.env, "env_kwargs": env_kwargs, "scene_pool": args.scene_pool,
+               "vec_env": args.vec_env or "dummy", **alone, **loop,
                "rollout_ratio": round(loop["rollout_steps_per_s"] / alone["env_steps_per_s_with_resets"], 3),
                "learn_ratio": round(loop["learn_steps_per_s"] / alone["env_steps_per_s_with_resets"], 3),
                "env_share_of_rollout": round(loop["ms_per_step"]["env"] / (1e3 / loop["rollout_steps_per_s"]),
                                              3),
-               "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+               "provenance": provenance()}
         print(json.dumps(row), flush=True)
         rows.append(row)
     if args.out:

@@ -132,6 +132,21 @@ class PendingReset:
         return self.view.request
 
 
+@dataclass(frozen=True)
+class SceneSnapshot:
+    """A fresh reset's episode as it was perceived (:attr:`OpenADBaseEnv.scene_snapshot`).
+
+    ``reset(options={"scene": snapshot})`` starts that episode again, bit for bit the same initial
+    state, without drawing or perceiving: the object is placed as it was, the arm is at home, and
+    the view is the one the detector gave for exactly that state. A training-time scene pool
+    (envs/scene_pool.py) reuses scenes this way; evaluation always draws fresh."""
+
+    episode: Episode
+    view: AffordanceView
+    tries: int
+    owner: int  # id() of the env config it was perceived under: another env's snapshot is refused
+
+
 class OpenADBaseEnv(gymnasium.Env):
     """Robot + one object + a text goal; perception at reset, end-effector control at 20 Hz."""
 
@@ -200,6 +215,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self._steps = 0
         self._n_perceptions = 0
         self._resets = 0
+        self._snapshot: SceneSnapshot | None = None
         self._observable = False
         self._ended = False
 
@@ -268,7 +284,10 @@ class OpenADBaseEnv(gymnasium.Env):
     def begin_reset(self, *, seed: int | None = None, options: dict | None = None) -> PendingReset:
         """The reset up to the detector: seed, draw (and redraw), build, capture, sample. Its
         ``request`` (None: nothing to score) is what :meth:`finish_reset` needs scored; a batched
-        vector env (envs/vector.py) scores every sub-env's request in one pass in between."""
+        vector env (envs/vector.py) scores every sub-env's request in one pass in between.
+        ``options={"scene": snapshot}`` replays a :class:`SceneSnapshot` instead (nothing to score)."""
+        if isinstance(options, dict) and "scene" in options:
+            return self._replay(options, seed)
         super().reset(seed=seed)
         options = check_options(options)
         self.sampler.task_affordances = self.task_affordances  # a test may lift the task's restriction
@@ -289,11 +308,42 @@ class OpenADBaseEnv(gymnasium.Env):
                 break
         return PendingReset(episode, pending, tries)
 
+    def _replay(self, options: dict, seed: int | None) -> PendingReset:
+        """:meth:`begin_reset` of ``options={"scene": snapshot}``: the snapshot's scene, rebuilt."""
+        snap = options["scene"]
+        if not isinstance(snap, SceneSnapshot):
+            raise ValueError(f"reset option 'scene' must be a SceneSnapshot (env.unwrapped.scene_snapshot), "
+                             f"got {type(snap).__name__}")
+        if seed is not None or len(options) > 1:
+            raise ValueError(f"reset option 'scene' replays a scene as it was: give it alone, without a seed or "
+                             f"other options (got seed {seed!r}, options {sorted(k for k in options if k != 'scene')})")
+        if snap.owner != id(self.cfg):
+            raise ValueError("reset option 'scene': this snapshot was taken by another env (another config or "
+                             "detector); replay a snapshot only in the env that took it")
+        ep = snap.episode
+        self.episode = None
+        scene = self.scene
+        x, y, yaw = ep.pose
+        if scene.object is ep.obj:
+            scene.reset_robot()  # the same model: back to its initial state, the object as placed
+        else:
+            scene.set_object(ep.obj, (x, y), yaw)
+        self.control.reset(scene)
+        scene.step()  # the settling period of the first time, bit for bit
+        return PendingReset(ep, PendingView(snap.view), snap.tries)
+
+    @property
+    def scene_snapshot(self) -> SceneSnapshot | None:
+        """The last reset's scene as perceived, for ``reset(options={"scene": ...})`` (None before
+        the first reset)."""
+        return self._snapshot
+
     def finish_reset(self, pending: PendingReset, probs: np.ndarray | None = None):
         """The rest of :meth:`reset`: score the view (with ``probs``, the detector's output for
         ``pending.request``, when given), then the observation and info."""
         episode, tries = pending.episode, pending.tries
         view = self.perceiver.finish(pending.view, probs)
+        self._snapshot = SceneSnapshot(episode, view, tries, id(self.cfg))
         if self.cfg.reachable_goals and not view.observable:
             why = ("no finger can reach its region" if len(episode.reachable) == 0
                    else "the camera sees too little of its region")

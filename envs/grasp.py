@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from openad_gym.affordance.text import LRUCache
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
@@ -48,6 +49,8 @@ from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_re
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
 from openad_gym.transforms import world_to_object
 
+FIRST_PLANS = 64
+"""First proposals kept per view (a replayed scene, envs/scene_pool.py, is not planned again)."""
 PRIMITIVE_CLOSE_STEPS = 8  # control periods (0.4 s) to close on the object
 PRIMITIVE_LIFT = 0.08  # m the primitive raises the tool centre
 PRIMITIVE_LIFT_STEPS = 10  # control periods of the lift
@@ -96,6 +99,7 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self.proposal: GraspProposal | None = None  # planned on the current view when first observed
         self._start = "home"  # the reset option of the episode being reset
         self._tried: list[np.ndarray] = []  # world tool-centre positions of this episode's failed grasps
+        self._first_plans = LRUCache(FIRST_PLANS)  # id(view) -> (view, planning inputs, its first proposal)
         if self.cfg.proposal_near and not self.cfg.grasp_proposal:
             raise ValueError("proposal_near=True adds the grasp proposal's offset on a fine scale; it needs "
                              "grasp_proposal=True, got grasp_proposal=False")
@@ -150,9 +154,16 @@ class OpenADGraspEnv(OpenADBaseEnv):
         """The proposal on the current view (planned now if the view or the tried grasps changed)."""
         if self.proposal is None:
             cfg, scene = self.scene_cfg, self.scene
-            self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
-                                          self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
-                                          cfg.table_top_z, scene.tcp_yaw(), self._tried)
+            key = (obj_pos.tobytes(), obj_mat.tobytes(), scene.tcp_yaw())
+            memo = self._first_plans.get(id(self.view))
+            if not self._tried and memo is not None and memo[0] is self.view and memo[1] == key:
+                self.proposal = memo[2]  # a replayed scene (envs/scene_pool.py): the same plan on the same inputs
+            else:
+                self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
+                                              self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
+                                              cfg.table_top_z, scene.tcp_yaw(), self._tried)
+                if not self._tried:
+                    self._first_plans.put(id(self.view), (self.view, key, self.proposal))
         return self.proposal
 
     def _set_view(self, view: AffordanceView) -> None:
