@@ -8,6 +8,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from openad_gym.agents import resume
 from openad_gym.agents.policy_io import read_meta, save_policy
 
 CHECKPOINT_PREFIX = "step_"
@@ -33,13 +34,17 @@ class AtomicCheckpointCallback(BaseCallback):
 
     Checkpoints are taken between updates only (at the start of a rollout, and at the end of
     training), so a checkpoint's step count is the steps its weights were trained on: resuming
-    from one ends where an uninterrupted run ends. Folders are named ``step_<num_timesteps>``;
+    from one ends where an uninterrupted run ends. With it goes the training loop's state of the
+    same moment (``training_state.pkl``, agents/resume.py), so the resumed run also trains on the
+    same data and random numbers, and ends with the same weights. Folders are named ``step_<num_timesteps>``;
     only the newest ``keep`` are kept. ``save_now`` writes one immediately (used when a run is
     interrupted; ``completed=True`` rewinds the step count to the last completed update first).
     """
 
-    def __init__(self, directory: Path | str, save_freq: int, meta: dict[str, Any], keep: int = 3):
+    def __init__(self, directory: Path | str, save_freq: int, meta: dict[str, Any], keep: int = 3,
+                 recipe: dict[str, Any] | None = None):
         super().__init__()
+        self.recipe = recipe  # what the training envs were made with: the exact-resume state needs it (None: no state)
         if save_freq <= 0:
             raise ValueError(f"checkpoint save_freq must be positive, got {save_freq}")
         self.directory = Path(directory)
@@ -47,6 +52,7 @@ class AtomicCheckpointCallback(BaseCallback):
         self.meta = meta
         self.keep = keep
         self._last_saved = 0
+        self._state: tuple[int, bytes | None] | None = None  # (steps, pickled TrainingState) of the last update
         self.completed: int | None = None
         """``num_timesteps`` at the end of the last completed update (None before learn starts)."""
 
@@ -57,6 +63,7 @@ class AtomicCheckpointCallback(BaseCallback):
     def _on_rollout_start(self) -> None:
         # the previous rollout's update is done: every step counted so far has been trained on
         self.completed = int(self.model.num_timesteps)
+        self._capture()  # what an exact resume needs (agents/resume.py)
         self._save_if_due()
 
     def _on_step(self) -> bool:
@@ -64,7 +71,12 @@ class AtomicCheckpointCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.completed = int(self.model.num_timesteps)
+        self._capture()
         self._save_if_due()
+
+    def _capture(self) -> None:
+        if self.recipe is not None:
+            self._state = (self.completed, resume.capture(self.model, self.recipe))
 
     def _save_if_due(self) -> None:
         if self.model.num_timesteps - self._last_saved >= self.save_freq:
@@ -81,7 +93,9 @@ class AtomicCheckpointCallback(BaseCallback):
         steps = int(self.model.num_timesteps)
         path = self.directory / f"{CHECKPOINT_PREFIX}{steps}"
         vecnorm = self.model.get_vec_normalize_env()
-        save_policy(self.model, vecnorm, path, {**self.meta, "kind": "checkpoint"})
+        state = self._state[1] if self._state is not None and self._state[0] == steps else None
+        save_policy(self.model, vecnorm, path, {**self.meta, "kind": "checkpoint"},
+                    extra=None if state is None else {resume.STATE_FILE: state})
         self._last_saved = steps
         for old in checkpoint_dirs(self.directory)[: -self.keep]:
             _remove_tree(old)

@@ -41,8 +41,10 @@ Every other keyword (``obs_mode``, ``control_mode``, ``reward_mode``, ...) can c
 observation or action space or the task, so it must match what the policy was trained with."""
 
 
-def save_policy(model: Any, vecnorm: Any | None, directory: Path | str, meta: dict[str, Any]) -> Path:
-    """Save ``model`` (+ normalisation stats and ``meta``) as a policy folder, atomically.
+def save_policy(model: Any, vecnorm: Any | None, directory: Path | str, meta: dict[str, Any],
+                extra: dict[str, bytes] | None = None) -> Path:
+    """Save ``model`` (+ normalisation stats, ``meta`` and ``extra`` files: name -> bytes) as a
+    policy folder, atomically.
 
     The folder is mode 0755 and its files 0644 whatever the umask (they are shared results).
     """
@@ -51,6 +53,8 @@ def save_policy(model: Any, vecnorm: Any | None, directory: Path | str, meta: di
         write_with(tmp / MODEL_FILE, model.save)
         if vecnorm is not None:
             write_with(tmp / VECNORM_FILE, vecnorm.save)
+        for name, data in (extra or {}).items():
+            (tmp / name).write_bytes(data)
         write_json(tmp / META_FILE, {"num_timesteps": int(model.num_timesteps), **meta})
     return directory
 

@@ -43,6 +43,7 @@ from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, ch
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
+from openad_gym.agents import resume
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.envs.scene_pool import ScenePool
 from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
@@ -247,6 +248,8 @@ def train(s: TrainSettings) -> TrainResult:
     try:
         eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
         curriculum = s.pregrasp_starts > 0.0
+        recipe = {"env_id": s.env_id, "env_kwargs": cfg.env_kwargs, "n_envs": cfg.n_envs,
+                  "scene_pool": cfg.scene_pool, "pregrasp_starts": s.pregrasp_starts}
         venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True,
                              pregrasp_share=s.pregrasp_starts if curriculum else None)
         if resume_from is not None:
@@ -258,7 +261,15 @@ def train(s: TrainSettings) -> TrainResult:
             model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
                                   tensorboard_log=str(out / "tb"))
             _check_budget(resume_from, int(model.num_timesteps), cfg.n_timesteps)
-            model.set_random_seed(s.seed + model.num_timesteps)
+            state = resume.load(resume_from) if cfg.vec_env == "dummy" else None
+            why = None if state is None else resume.mismatch(state, recipe)
+            if state is not None and why is None:  # the envs, returns and random numbers then: an exact resume
+                resume.restore(model, state)
+            else:  # weights alone (an older checkpoint, subproc, other envs): the envs start over on a new seed
+                if why is not None:
+                    print(f"resuming {resume_from} from its weights alone (the envs start over): {why}",
+                          file=sys.stderr)
+                model.set_random_seed(s.seed + model.num_timesteps)
             if curriculum:  # the first resets come before the curriculum's first rollout
                 venv.env_method("set_pregrasp_share",
                                 pregrasp_share(int(model.num_timesteps), s.pregrasp_starts, s.pregrasp_until))
@@ -267,7 +278,8 @@ def train(s: TrainSettings) -> TrainResult:
             kwargs["policy_kwargs"] = default_policy_kwargs(venv.observation_space, kwargs.get("policy_kwargs"))
             model = algo_cls(cfg.policy, venv, seed=s.seed, device="cpu", verbose=s.verbose,
                              tensorboard_log=str(out / "tb"), **kwargs)
-        checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta)
+        checkpoint = AtomicCheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, meta,
+                                              recipe=recipe if cfg.vec_env == "dummy" else None)
         evaluator = SuccessEvalCallback(
             eval_env, out / "best", meta, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             n_eval_episodes=cfg.eval_episodes, log_path=out,

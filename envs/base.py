@@ -24,6 +24,7 @@ simulation's full ``MjData`` included, so mid-episode it steps on exactly as the
 from __future__ import annotations
 
 import functools
+import secrets
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -144,7 +145,7 @@ class SceneSnapshot:
     episode: Episode
     view: AffordanceView
     tries: int
-    owner: int  # id() of the env config it was perceived under: another env's snapshot is refused
+    owner: str  # the token of the env that perceived it (copies keep it): another env's snapshot is refused
 
 
 class OpenADBaseEnv(gymnasium.Env):
@@ -216,6 +217,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self._n_perceptions = 0
         self._resets = 0
         self._snapshot: SceneSnapshot | None = None
+        self._token = secrets.token_hex(8)  # names this env (and its copies) in its scene snapshots
         self._observable = False
         self._ended = False
 
@@ -317,7 +319,7 @@ class OpenADBaseEnv(gymnasium.Env):
         if seed is not None or len(options) > 1:
             raise ValueError(f"reset option 'scene' replays a scene as it was: give it alone, without a seed or "
                              f"other options (got seed {seed!r}, options {sorted(k for k in options if k != 'scene')})")
-        if snap.owner != id(self.cfg):
+        if snap.owner != self._token:
             raise ValueError("reset option 'scene': this snapshot was taken by another env (another config or "
                              "detector); replay a snapshot only in the env that took it")
         ep = snap.episode
@@ -343,7 +345,7 @@ class OpenADBaseEnv(gymnasium.Env):
         ``pending.request``, when given), then the observation and info."""
         episode, tries = pending.episode, pending.tries
         view = self.perceiver.finish(pending.view, probs)
-        self._snapshot = SceneSnapshot(episode, view, tries, id(self.cfg))
+        self._snapshot = SceneSnapshot(episode, view, tries, self._token)
         if self.cfg.reachable_goals and not view.observable:
             why = ("no finger can reach its region" if len(episode.reachable) == 0
                    else "the camera sees too little of its region")

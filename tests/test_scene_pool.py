@@ -166,3 +166,15 @@ def test_a_bad_scene_pool_flag_is_refused_by_name(text):
 
     with pytest.raises(ValueError, match="scene"):
         TrainSettings("OpenADTouch-v0", scene_pool=text)
+
+
+def test_a_pickled_pool_replays_its_scenes_in_the_copy():
+    import pickle
+
+    env = ScenePool(gym.make("OpenADTouch-v0", perception="oracle"), size=1, reuse=3)
+    first, _ = env.reset()
+    copy = pickle.loads(pickle.dumps(env))  # what a checkpoint's training state holds (agents/resume.py)
+    again, _ = copy.reset()
+    assert copy.replayed_resets == 1 and same_obs(first, again)
+    env.close()
+    copy.close()

@@ -7,18 +7,22 @@
 # env_kwargs (gymnasium.make keywords), env_wrapper, callback. Every other key goes to SB3's PPO.
 # Our run settings are the keywords of OpenADRunCallback (per-goal success evaluation every
 # eval_freq env steps over eval_episodes episodes, best/ and final/ policy folders, checkpoints
-# every checkpoint_freq env steps). DummyVecEnv is the default of both tools (--vec-env): the env
+# every checkpoint_freq env steps). n_timesteps is each task's step budget for PPO from scratch
+# (issue 24: Touch 2M, Grasp 3M), so `openad-gym train --env <id>` with no flags runs the recipe
+# scripts/train_seeds.sh trains over seeds. A second env_wrapper entry,
+# {openad_gym.envs.scene_pool.ScenePool: {size: 8, reuse: 4}}, would reuse perceived scenes in
+# the training envs (train --scene-pool; docs/training_speed.md); it is not in the recipe. DummyVecEnv is the default of both tools (--vec-env): the env
 # is cheap, and on 2 cores it beats SubprocVecEnv.
 
 OpenADTouch-v0:
   policy: MultiInputPolicy
   n_envs: 2
-  n_timesteps: 1000000
+  n_timesteps: 2000000
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_kwargs: {obs_mode: state, reward_mode: dense}
   env_wrapper: openad_gym.agents.wrappers.RecoverEnvErrors
   callback:
-    - openad_gym.agents.zoo.OpenADRunCallback: {eval_freq: 25000, eval_episodes: 50, checkpoint_freq: 50000}
+    - openad_gym.agents.zoo.OpenADRunCallback: {eval_freq: 100000, eval_episodes: 50, checkpoint_freq: 50000}
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
@@ -40,13 +44,13 @@ OpenADTouch-v0:
 OpenADGrasp-v0:
   policy: MultiInputPolicy
   n_envs: 2
-  n_timesteps: 1000000
+  n_timesteps: 3000000
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_kwargs: {obs_mode: state, reward_mode: dense, control_mode: pd_ee_delta_pos_yaw_grasp, grasp_proposal: true,
                command_obs: true, proposal_near: true}
   env_wrapper: openad_gym.agents.wrappers.RecoverEnvErrors
   callback:
-    - openad_gym.agents.zoo.OpenADRunCallback: {eval_freq: 25000, eval_episodes: 50, checkpoint_freq: 50000}
+    - openad_gym.agents.zoo.OpenADRunCallback: {eval_freq: 100000, eval_episodes: 50, checkpoint_freq: 50000}
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
