@@ -38,7 +38,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from openad_gym.control.grasp_planner import (GRASP_DEPTHS, GraspPlan, complete_by_symmetry, fit_circle, plan_grasp,
+from openad_gym.control.grasp_planner import (GRASP_DEPTHS, TALL_REGION, GraspPlan, choose_approach,
+                                            complete_by_symmetry, plan_grasp,
                                             plan_side_grasp, plan_touch)
 from openad_gym.envs.config import GRASP_PRIMITIVE
 from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
@@ -70,7 +71,7 @@ class ScriptedConfig:
     side_standoff: float = 0.12     # Grasp, horizontal: come in from this far out along the approach
     side_beside: float = 0.13       # Grasp, horizontal: pass this far (m) beside the body's axis on the way in
     top_clearance: float = 0.06     # Grasp, top-down: cross over the object this far above its top (0: off)
-    tall_region: float = 0.07       # Grasp, auto: a region this tall (m) is a body: grasp it from the side
+    tall_region: float = TALL_REGION  # Grasp, auto: a region this tall (m) is a body: grasp it from the side
     flip_steps: int = 12            # Grasp, auto: steps to turn the tool over before the horizontal approach
     gripper_open: float = -1.0
     gripper_close: float = 1.0
@@ -226,17 +227,7 @@ class ScriptedPolicy:
         plan = top
         if self.approach_mode != "top":
             side = self._plan_side(points, scores, table_z)
-            # auto: horizontal for a tall, round region (a body: taller than the pads' 3.5 cm twice
-            # over and round at the grasp height, unlike a cap, rim, open lid, door or handle) where it promises about as much region contact as
-            # the top-down pinch, which would have to reach down past the part above; and
-            # wherever the top-down grasp is infeasible
-            region = scores[:n_seen] >= 0.5
-            tall = region.sum() >= 6 and float(np.ptp(points[:n_seen][region, 2])) > self.cfg.tall_region
-            body = tall and side.feasible and fit_circle(
-                points[:n_seen][region & (np.abs(points[:n_seen, 2] - side.centre[2]) < 0.015), :2]) is not None
-            if top is None or (side.feasible and not top.feasible) or (
-                    body and side.region_score >= top.region_score - 0.05):
-                plan = side
+            plan = choose_approach(points, scores, n_seen, top, side, self.cfg.tall_region)
         self._cloud_top = float(points[:, 2].max())
         self.side = bool(plan.side)
         self.last_plans = {"top": top, "side": side, "chosen": plan}  # the candidates, for diagnosis

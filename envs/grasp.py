@@ -43,12 +43,14 @@ from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
 from openad_gym.envs.grasp_gate import TriggerGate
 from openad_gym.envs.grasp_proposal import (GraspProposal, near_entry, near_space, proposal_space, propose_grasp,
-                                           yaw_of)
+                                           side_space, yaw_of)
 from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
 from openad_gym.transforms import world_to_object
 
+ROBOT_BASE_XY = np.zeros(2)
+"""World (x, y) of the iiwa's base: a horizontal grasp's approaches are judged from it."""
 FIRST_PLANS = 64
 """First proposals kept per view (a replayed scene, envs/scene_pool.py, is not planned again)."""
 PRIMITIVE_CLOSE_STEPS = 8  # control periods (0.4 s) to close on the object
@@ -105,7 +107,9 @@ class OpenADGraspEnv(OpenADBaseEnv):
                              "grasp_proposal=True, got grasp_proposal=False")
         if self.cfg.grasp_proposal:
             near = near_space() if self.cfg.proposal_near else {}
-            self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space(), **near})
+            side = side_space() if self.cfg.grasp_approach != "top" else {}
+            self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space(), **side,
+                                                  **near})
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)
@@ -133,10 +137,13 @@ class OpenADGraspEnv(OpenADBaseEnv):
 
     def _start_over_proposal(self, obs: dict, info: dict) -> tuple[dict, dict]:
         """Put the open tool ``PREGRASP_HEIGHT`` over the proposed grasp at its yaw (static IK);
-        where IK finds no such pose the episode starts at home (``info["start"]`` says which)."""
+        where IK finds no such pose, or the proposal is horizontal, the episode starts at home
+        (``info["start"]`` says which)."""
         scene = self.scene
         obj_pos, obj_mat = scene.object_frame()
         p = self._current_proposal(obj_pos, obj_mat)
+        if p.side:
+            return obs, {**info, "start": "home"}
         above = obj_pos + obj_mat @ p.centre + np.array([0.0, 0.0, PREGRASP_HEIGHT])
         result = self.controller.solve(above, yaw=yaw_of(obj_mat) + p.yaw, q0=scene.arm_q, max_iterations=200)
         if not result.converged:
@@ -161,7 +168,8 @@ class OpenADGraspEnv(OpenADBaseEnv):
             else:
                 self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
                                               self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),
-                                              cfg.table_top_z, scene.tcp_yaw(), self._tried)
+                                              cfg.table_top_z, scene.tcp_yaw(), self._tried,
+                                              approach=self.cfg.grasp_approach, base_xy=ROBOT_BASE_XY)
                 if not self._tried:
                     self._first_plans.put(id(self.view), (self.view, key, self.proposal))
         return self.proposal
@@ -178,9 +186,12 @@ class OpenADGraspEnv(OpenADBaseEnv):
                 obj_pos, obj_mat = self.scene.object_frame()
             scene, p = self.scene, self._current_proposal(obj_pos, obj_mat)
             entries = p.entries(scene.tcp_pos, scene.tcp_mat, scene.tcp_yaw(), obj_pos, obj_mat)
+            if self.cfg.grasp_approach != "top":
+                entries["grasp_side"] = np.array([float(p.side)], dtype=np.float32)
             if self.cfg.proposal_near:
+                unit = np.pi if p.side else np.pi / 2  # grasp_plan[0]'s unit (grasp_proposal.py)
                 entries.update(near_entry(p.world_centre(obj_pos, obj_mat), self.control.target,
-                                          float(entries["grasp_plan"][0])))
+                                          float(entries["grasp_plan"][0]) * unit))
             obs.update(entries)
         return obs
 

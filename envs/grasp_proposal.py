@@ -1,4 +1,4 @@
-"""The grasp proposal: a top-down grasp planned on the perceived, scored cloud, for the observation.
+"""The grasp proposal: a grasp planned on the perceived, scored cloud, for the observation.
 
 With ``grasp_proposal=True`` (OpenADGrasp-v0's default, ``envs/registration.py: ENV_DEFAULTS``)
 the Grasp observation carries the grasp :func:`~openad_gym.control.grasp_planner.plan_grasp`
@@ -12,7 +12,12 @@ could not see: the same cloud the region summary comes from. Two entries:
   under half a turn), the width of the part between the pads (/ the stroke), the mean goal
   score of what the pads will meet, and 1 if the plan is feasible (0: the best region point).
 
-With ``proposal_near=True`` a third entry, ``grasp_near`` (4,), says how far the controller's
+Where the gripper may come horizontally (``grasp_approach="side"`` or ``"auto"``) the plan may be a
+horizontal grasp around a body (the scripted planner's choice, ``choose_approach``), and a third
+entry says which: ``grasp_side`` (1,), 1 for horizontal. The yaw to turn is then within a whole
+turn (``grasp_plan[0]`` in units of pi rad): a horizontal tool's palm faces one way.
+
+With ``proposal_near=True`` a further entry, ``grasp_near`` (4,), says how far the controller's
 commanded target is from the proposed grasp, in the world axes an action moves that target along,
 on the scale a grasp is decided at: ``tanh((proposal - command) / NEAR_SCALE)`` and ``tanh(yaw to
 turn / NEAR_YAW)``. The raw offset is in the gripper frame and spans tens of centimetres: a
@@ -33,7 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from openad_gym.control.grasp_planner import GRASP_DEPTHS, complete_by_symmetry, plan_grasp
+from openad_gym.control.grasp_planner import (GRASP_DEPTHS, GraspPlan, choose_approach, complete_by_symmetry,
+                                            plan_grasp, plan_side_grasp)
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.observations import BIG
 from openad_gym.transforms import object_to_world
@@ -56,6 +62,11 @@ def proposal_space() -> dict[str, spaces.Box]:
     }
 
 
+def side_space() -> dict[str, spaces.Box]:
+    """The observation entry of a proposal that may be horizontal (``grasp_approach`` side or auto)."""
+    return {"grasp_side": spaces.Box(0.0, 1.0, (1,), dtype=np.float32)}
+
+
 def near_space() -> dict[str, spaces.Box]:
     """The observation entry of ``proposal_near``."""
     return {"grasp_near": spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)}
@@ -63,15 +74,20 @@ def near_space() -> dict[str, spaces.Box]:
 
 def near_entry(proposal: np.ndarray, command: np.ndarray, turn: float) -> dict[str, np.ndarray]:
     """``grasp_near`` from the proposed tool-centre position and the commanded target (world, m)
-    and the yaw to turn (in the ``grasp_plan`` unit, pi/2 rad)."""
+    and the yaw to turn (rad)."""
     gap = (np.asarray(proposal, dtype=float) - np.asarray(command, dtype=float)) / NEAR_SCALE
-    fine = np.tanh(np.append(gap, turn * (np.pi / 2) / NEAR_YAW))
+    fine = np.tanh(np.append(gap, turn / NEAR_YAW))
     return {"grasp_near": fine.astype(np.float32)}
 
 
 def half_turn(angle: float) -> float:
     """``angle`` wrapped to [-pi/2, pi/2) (a two-finger gripper's yaw is the same half a turn on)."""
     return float((angle + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def full_turn(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi) (a horizontal tool's approach direction is not symmetric)."""
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 def yaw_of(mat: np.ndarray) -> float:
@@ -81,13 +97,21 @@ def yaw_of(mat: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class GraspProposal:
-    """A planned top-down grasp in the object frame (it moves with the object)."""
+    """A planned grasp in the object frame (it moves with the object): top-down, or horizontal
+    (``side``: the tool's approach is along the yaw, as ``grasp_approach`` side/auto turn it)."""
 
     centre: np.ndarray  # (3,) tool-centre position, object frame
     yaw: float          # rad, relative to the object's yaw
     width: float        # m between the pads' contacts
     score: float        # mean goal score of what the pads meet
     feasible: bool
+    side: bool = False
+
+    def turn(self, tcp_yaw: float, obj_mat: np.ndarray) -> float:
+        """The yaw (rad) the tool still has to turn: within half a turn for a top-down grasp (the
+        pads are symmetric), a whole turn for a horizontal one (the palm side matters)."""
+        gap = yaw_of(obj_mat) + self.yaw - tcp_yaw
+        return full_turn(gap) if self.side else half_turn(gap)
 
     def world_centre(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> np.ndarray:
         """The proposed tool-centre position in the world."""
@@ -98,7 +122,7 @@ class GraspProposal:
         """The observation entries for the tool at ``tcp_pos``/``tcp_mat`` and the object's pose."""
         centre = self.world_centre(obj_pos, obj_mat)
         offset = np.clip(tcp_mat.T @ (centre - tcp_pos), -BIG, BIG).astype(np.float32)
-        turn = half_turn(yaw_of(obj_mat) + self.yaw - tcp_yaw) / (np.pi / 2)
+        turn = self.turn(tcp_yaw, obj_mat) / (np.pi if self.side else np.pi / 2)
         plan = np.array([turn, min(self.width / MAX_OPENING, 1.0), min(max(self.score, 0.0), 1.0),
                          float(self.feasible)], dtype=np.float32)
         return {"grasp_offset": offset, "grasp_plan": plan}
@@ -107,20 +131,44 @@ class GraspProposal:
 def propose_grasp(points: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
                   centre_local: np.ndarray, camera_pos: np.ndarray, table_z: float, tcp_yaw: float,
                   tried: list[np.ndarray] | None = None, seed: int = 0,
-                  depths: tuple[float, ...] = GRASP_DEPTHS) -> GraspProposal:
-    """Plan a top-down grasp on a scored cloud (object frame ``points``, their goal ``scores``).
+                  depths: tuple[float, ...] = GRASP_DEPTHS, approach: str = "top",
+                  base_xy: np.ndarray | None = None) -> GraspProposal:
+    """Plan a grasp on a scored cloud (object frame ``points``, their goal ``scores``).
 
     ``centre_local``: the object's bounding-box centre (object frame), the mirror plane's anchor;
     ``tried``: world positions of the grasps already tried (kept ``RETRY_EXCLUSION`` away from);
-    ``depths``: the heights below a part's top tried (:data:`~openad_gym.control.grasp_planner.GRASP_DEPTHS`).
+    ``depths``: the heights below a part's top tried (:data:`~openad_gym.control.grasp_planner.GRASP_DEPTHS`);
+    ``approach``: the env's ``grasp_approach``: ``"top"`` plans top-down only, ``"side"``
+    horizontally only (approaches judged from the robot base at ``base_xy``, world), ``"auto"``
+    both, then :func:`~openad_gym.control.grasp_planner.choose_approach` (the scripted planner's rule).
     """
     world = object_to_world(np.asarray(points, dtype=float), obj_pos, obj_mat)
     scores = np.asarray(scores, dtype=float)
     centre = obj_pos + obj_mat @ np.asarray(centre_local, dtype=float)
     full, full_scores = complete_by_symmetry(world, scores, centre, centre - np.asarray(camera_pos, dtype=float))
-    yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PROPOSAL_YAWS, endpoint=False)
-    plan = plan_grasp(full, full_scores, table_z, yaws, n_seen=len(world), seed=seed,
-                      exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION, depths=depths)
+    plan = None
+    if approach != "side":
+        yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PROPOSAL_YAWS, endpoint=False)
+        plan = plan_grasp(full, full_scores, table_z, yaws, n_seen=len(world), seed=seed,
+                          exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION, depths=depths)
+    if approach != "top":
+        if base_xy is None:
+            raise ValueError(f"propose_grasp: approach {approach!r} needs base_xy, the robot base (world x, y)")
+        side = _side_plan(full, full_scores, table_z, np.asarray(base_xy, dtype=float), tried)
+        plan = side if plan is None else choose_approach(full, full_scores, len(world), plan, side)
     local = obj_mat.T @ (np.asarray(plan.centre, dtype=float) - obj_pos)
-    return GraspProposal(local, half_turn(plan.yaw - yaw_of(obj_mat)), float(plan.width), float(plan.region_score),
-                         bool(plan.feasible))
+    yaw = plan.yaw - yaw_of(obj_mat)
+    return GraspProposal(local, full_turn(yaw) if plan.side else half_turn(yaw), float(plan.width),
+                         float(plan.region_score), bool(plan.feasible), bool(plan.side))
+
+
+def _side_plan(points: np.ndarray, scores: np.ndarray, table_z: float, base_xy: np.ndarray,
+               tried: list[np.ndarray] | None) -> GraspPlan:
+    """The horizontal plan; after a failed grasp near it, 1.5 cm higher or lower (as the scripted planner retries)."""
+    plan = plan_side_grasp(points, scores, table_z, base_xy)
+    if tried:
+        gaps = np.linalg.norm(np.asarray(tried, dtype=float) - plan.centre, axis=1)
+        if gaps.min() < RETRY_EXCLUSION:
+            lift = np.array([0.0, 0.0, 0.015 * (-1) ** len(tried)])
+            plan = GraspPlan(plan.centre + lift, plan.yaw, plan.width, plan.region_score, plan.feasible, side=True)
+    return plan

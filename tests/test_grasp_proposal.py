@@ -131,7 +131,7 @@ def test_near_entry_is_the_gap_to_the_command_and_the_yaw_on_a_centimetre_scale(
     from openad_gym.envs.grasp_proposal import NEAR_SCALE, NEAR_YAW, near_entry
 
     proposal, command = np.array([0.6, 0.1, 0.3]), np.array([0.595, 0.4, 0.3])
-    near = near_entry(proposal, command, turn=NEAR_YAW / (np.pi / 2))["grasp_near"]
+    near = near_entry(proposal, command, turn=NEAR_YAW)["grasp_near"]  # the turn in rad
     np.testing.assert_allclose(near, [np.tanh(0.5), -1.0, 0.0, np.tanh(1.0)], atol=1e-6)
     assert NEAR_SCALE == 0.01 and near.dtype == np.float32
     # 5 mm and 3 cm off are 0.46 apart here, against 0.025 m in the raw offset
@@ -164,3 +164,29 @@ def test_proposal_near_needs_the_proposal_and_the_grasp_env():
         gym.make("OpenADTouch-v0", perception="oracle", proposal_near=True)
     with pytest.raises(ValueError, match="proposal_near must be True or False, got 'yes'"):
         gym.make("OpenADGrasp-v0", perception="oracle", proposal_near="yes")
+
+
+def test_under_auto_a_body_gets_a_horizontal_proposal_and_a_cap_a_top_down_one():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="auto")
+    assert env.observation_space["grasp_side"].shape == (1,)
+    sides = {}
+    for goal in ("wrap_grasp", "openable"):
+        obs, _ = env.reset(seed=1, options={"category": "Bottle", "goal": goal, "object_pose": (0.6, 0.0, 0.0)})
+        p = env.unwrapped.proposal
+        assert env.observation_space.contains(obs) and p.feasible
+        sides[goal] = (p.side, float(obs["grasp_side"][0]))
+        base = env.unwrapped
+        pos, mat = base.scene.object_frame()
+        turn = p.turn(base.scene.tcp_yaw(), mat)  # within a whole turn when horizontal, half a turn if not
+        assert abs(obs["grasp_plan"][0] * (np.pi if p.side else np.pi / 2) - turn) < 1e-5
+    assert sides == {"wrap_grasp": (True, 1.0), "openable": (False, 0.0)}
+    assert "grasp_side" not in gym.make("OpenADGrasp-v0", perception="oracle").observation_space.spaces
+    env.close()
+
+
+def test_a_horizontal_proposal_needs_the_robot_base():
+    from openad_gym.envs.grasp_proposal import propose_grasp
+
+    pts = np.random.default_rng(0).normal(size=(64, 3)) * 0.02
+    with pytest.raises(ValueError, match="approach 'auto' needs base_xy"):
+        propose_grasp(pts, np.ones(64), np.zeros(3), np.eye(3), np.zeros(3), np.ones(3), 0.0, 0.0, approach="auto")

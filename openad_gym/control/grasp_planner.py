@@ -300,6 +300,26 @@ def plan_side_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, base
     return best
 
 
+TALL_REGION = 0.07
+"""m: a goal region this tall (and round at the grasp height) is a body, taken from the side."""
+
+
+def choose_approach(points: np.ndarray, scores: np.ndarray, n_seen: int, top: GraspPlan | None,
+                    side: GraspPlan, tall_region: float = TALL_REGION) -> GraspPlan:
+    """Top-down or horizontal: the side plan for a tall, round region (a body: taller than the
+    pads' 3.5 cm twice over and round at the grasp height, unlike a cap, rim, open lid, door or
+    handle) where it promises about as much region contact as the top-down pinch, which would
+    have to reach down past the part above; and wherever the top-down grasp is infeasible.
+    ``points[:n_seen]`` are the seen points (the rest mirrored)."""
+    seen, region = points[:n_seen], scores[:n_seen] >= 0.5
+    tall = region.sum() >= 6 and float(np.ptp(seen[region, 2])) > tall_region
+    body = tall and side.feasible and fit_circle(
+        seen[region & (np.abs(seen[:, 2] - side.centre[2]) < 0.015), :2]) is not None
+    if top is None or (side.feasible and not top.feasible) or (body and side.region_score >= top.region_score - 0.05):
+        return side
+    return top
+
+
 def plan_touch(points: np.ndarray, scores: np.ndarray, normals: np.ndarray | None = None,
                max_candidates: int = 64, radius: float = 0.015, reach: float = 0.10,
                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
