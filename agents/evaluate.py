@@ -250,7 +250,8 @@ def evaluate(s: EvalSettings, policy_factory: Callable[[gym.Env], Any] | None = 
         if folder is not None:
             meta = {"env_id": s.env_id, "policy": s.policy, "goals": s.goals if isinstance(s.goals, str) else "list",
                     "episodes": s.episodes, "seed": s.seed, "perceptions": list(s.perceptions),
-                    "env_kwargs": s.env_kwargs, "wall_s": wall, "ray": s.ray}
+                    "env_kwargs": s.env_kwargs, "wall_s": wall, "ray": s.ray,
+                    "provenance": report_provenance(s)}
             written = write_report(records, folder, meta, planned=planned if interrupted else None)
             paths = {k: Path(s.out) / Path(p).relative_to(folder) for k, p in written.items()}
     table = format_table(summarize(records))
@@ -291,6 +292,19 @@ def _run_locally(s: EvalSettings, goals: list[Goal], trained_kwargs: dict[str, A
                         success=f"{np.mean([r.success for r in records if r.perception == perception]):.2f}")
         finally:
             env.close()
+
+
+def report_provenance(s: EvalSettings) -> dict[str, Any]:
+    """The commit, versions and checkpoints a report was measured with: the detector the envs
+    load (``checkpoint`` keyword, else the shipped one) and the policy's ``model.zip``."""
+    from openad_gym.provenance import provenance
+
+    ckpt = {**policy_env_kwargs(s.policy, s.env_id), **s.env_kwargs}.get("checkpoint", "default")
+    files = {}
+    if s.policy not in BASELINE_SPECS:
+        path = shipped_policy_dir(s.env_id) if s.policy == "default" else Path(s.policy)
+        files["policy"] = (path if path.suffix == ".zip" else path / "model.zip")
+    return provenance(None if ckpt == "default" else ckpt, files)
 
 
 def policy_meta(spec: str, env_id: str) -> dict[str, Any] | None:

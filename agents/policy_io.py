@@ -25,7 +25,7 @@ import pickle
 from pathlib import Path
 from typing import Any
 
-from openad_gym.atomic import atomic_dir, write_json, write_with
+from openad_gym.atomic import atomic_dir, write_bytes, write_json, write_with
 
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
@@ -54,7 +54,7 @@ def save_policy(model: Any, vecnorm: Any | None, directory: Path | str, meta: di
         if vecnorm is not None:
             write_with(tmp / VECNORM_FILE, vecnorm.save)
         for name, data in (extra or {}).items():
-            (tmp / name).write_bytes(data)
+            write_bytes(tmp / name, data)
         write_json(tmp / META_FILE, {"num_timesteps": int(model.num_timesteps), **meta})
     return directory
 

@@ -19,13 +19,8 @@ import argparse
 import gc
 import itertools
 import os
-import platform
-import subprocess
-import sys
 import time
 import traceback
-from importlib.metadata import PackageNotFoundError, version
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -37,42 +32,13 @@ from openad_gym.vocabulary import CATEGORIES
 
 CONFIGS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(
     ("OpenADTouch-v0", "OpenADGrasp-v0"), ("detector", "oracle"), ("state", "pointcloud")))
-REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("openad-gym", "gymnasium", "mujoco", "mink", "daqp", "numpy", "torch", "transformers")
 
 
 def provenance() -> dict:
-    """What the numbers were measured on: command, commit, package versions, detector checkpoint, machine."""
-    from openad_gym.affordance.detector import default_checkpoint_path
-    from openad_gym.affordance.text import sha256_file
-    import torch
+    """What the numbers were measured on (``openad_gym.provenance``)."""
+    from openad_gym.provenance import provenance as measured_on
 
-    def git(*args: str) -> str | None:
-        try:
-            out = subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True, timeout=30)
-        except (OSError, subprocess.SubprocessError):
-            return None
-        return out.stdout.rstrip() if out.returncode == 0 else None
-
-    versions = {}
-    for name in PACKAGES:
-        try:
-            versions[name] = version(name)
-        except PackageNotFoundError:
-            versions[name] = None
-    ckpt = default_checkpoint_path()
-    status = git("status", "--porcelain")
-    return {
-        "command": " ".join([Path(sys.executable).name] + sys.argv),
-        "commit": git("rev-parse", "HEAD"),
-        "uncommitted": None if status is None else [line[3:] for line in status.splitlines()],  # [] = clean
-        "versions": {"python": platform.python_version(), **versions},
-        "checkpoint": {"path": str(ckpt.relative_to(REPO) if ckpt.is_relative_to(REPO) else ckpt),
-                       "sha256": sha256_file(ckpt) if ckpt.is_file() else None},
-        "machine": {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-                    "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS")},
-        "time": time.strftime("%Y-%m-%d %H:%M:%S"),
-    }
+    return measured_on()
 
 
 def rss_mb() -> float:

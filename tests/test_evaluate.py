@@ -209,7 +209,8 @@ def test_saved_policy_and_report_files_are_world_readable(tmp_path):
     for folder in (run.final, tmp_path / "run" / "best", tmp_path / "run" / "checkpoints" / "step_256"):
         assert mode(folder) == 0o755, folder
         names = sorted(p.name for p in folder.iterdir())
-        assert names == ["model.zip", "policy.json", "vecnormalize.pkl"], names
+        state = ["training_state.pkl"] if folder.parent.name == "checkpoints" else []  # agents/resume.py
+        assert names == sorted(["model.zip", "policy.json", "vecnormalize.pkl", *state]), names
         for f in folder.iterdir():
             assert mode(f) == 0o644, f
     report = [tmp_path / "ev" / n for n in ("summary.json", "success.csv", "episodes.csv", "success.png")]
@@ -334,3 +335,15 @@ def test_ctrl_c_writes_a_partial_report_and_exits_130(tmp_path, capsys, sigint_r
     assert capsys.readouterr().err.strip().splitlines()[-1] == "openad-gym: interrupted"
     assert json.loads((out / "summary.json").read_text())["episodes_done"] == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ev"]
+
+
+def test_a_report_records_the_commit_versions_and_checkpoint_hashes(tmp_path):
+    from openad_gym.affordance.detector import default_checkpoint_path
+    from openad_gym.affordance.text import sha256_file
+
+    evaluate(EvalSettings(env_id=TOY_ID, policy="random", episodes=2, perceptions=("oracle",),
+                          out=tmp_path / "ev", progress_bar=False))
+    prov = json.loads((tmp_path / "ev" / "summary.json").read_text())["meta"]["provenance"]
+    assert prov["versions"]["torch"] and prov["versions"]["mujoco"] and "commit" in prov
+    assert prov["checkpoint"]["sha256"] == sha256_file(default_checkpoint_path())
+    assert prov["files"] == {}  # a baseline has no model.zip

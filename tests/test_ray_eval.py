@@ -39,7 +39,7 @@ def local_ray():
 def _report(folder: Path) -> dict:
     """The report files' contents, less what says how (and how fast) the run went."""
     summary = json.loads((folder / "summary.json").read_text())
-    summary["meta"] = {k: v for k, v in summary.get("meta", {}).items() if k not in ("wall_s", "ray")}
+    summary["meta"] = {k: v for k, v in summary.get("meta", {}).items() if k not in ("wall_s", "ray", "provenance")}
     csvs = {p.name: p.read_text() for p in sorted(folder.glob("*.csv"))}
     return {"summary": summary, "csv": csvs, "png": sorted(p.name for p in folder.glob("*.png"))}
 
