@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import signal
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -193,6 +193,17 @@ def toy_hp(tmp_path: Path, toy_env_id: str) -> Path:
     d.mkdir()
     write_toy_hyperparams(d)
     return d
+
+
+@pytest.fixture
+def toy_settings(toy_env_id: str, toy_hp: Path) -> Callable[..., Any]:
+    """``toy_settings(out, **kw)``: TrainSettings for the toy env (seed 3, the toy recipe, no progress bar)."""
+    from openad_gym.agents.train import TrainSettings
+
+    def make(out, **kw):
+        return TrainSettings(env_id=toy_env_id, algo="ppo", seed=3, out=out, hyperparams_dir=toy_hp,
+                             progress_bar=False, **kw)
+    return make
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,7 @@ import torch
 from openad_gym.agents.curves import (CURVE_COLUMNS, CurveSettings, collect_curves, curve_bands, read_curve_rows,
                                       write_curve_rows)
 from openad_gym.agents.evaluate import EvalSettings, evaluate
-from openad_gym.agents.train import TrainSettings, train
+from openad_gym.agents.train import train
 from openad_gym.cli import main
 
 torch.set_num_threads(1)
@@ -18,11 +18,9 @@ CURVE = CurveSettings(route="toy_route", every=256, episodes=6)
 
 
 @pytest.fixture
-def settings(toy_env_id, toy_hp):
-    def make(out, **kw):
-        return TrainSettings(env_id=toy_env_id, algo="ppo", seed=3, out=out, hyperparams_dir=toy_hp,
-                             progress_bar=False, curve=CURVE, **kw)
-    return make
+def settings(toy_settings):
+    """``settings(out, **kw)``: the toy env's TrainSettings with curve=CURVE."""
+    return lambda out, **kw: toy_settings(out, curve=CURVE, **kw)
 
 
 def test_training_scores_the_same_validation_episodes_at_each_point(settings, toy_env_id, tmp_path):

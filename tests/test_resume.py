@@ -13,18 +13,16 @@ from stable_baselines3 import PPO
 
 from openad_gym.agents import resume
 from openad_gym.agents.callbacks import checkpoint_dirs
-from openad_gym.agents.train import TrainSettings, train
+from openad_gym.agents.train import train
 
 torch.set_num_threads(1)
 BUDGET = 768  # three 256-step rollouts of the toy recipe (2 envs x 128 steps)
 
 
 @pytest.fixture
-def settings(toy_env_id, toy_hp):
-    def make(out, **kw):
-        return TrainSettings(env_id=toy_env_id, algo="ppo", seed=3, out=out, hyperparams_dir=toy_hp,
-                             progress_bar=False, timesteps=BUDGET, **kw)
-    return make
+def settings(toy_settings):
+    """``settings(out, **kw)``: the toy env's TrainSettings with timesteps=BUDGET."""
+    return lambda out, **kw: toy_settings(out, timesteps=BUDGET, **kw)
 
 
 def weights(folder) -> dict[str, torch.Tensor]:

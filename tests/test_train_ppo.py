@@ -13,12 +13,9 @@ torch.set_num_threads(1)
 
 
 @pytest.fixture
-def settings(toy_env_id, toy_hp):
-    """``settings(out, **kw)``: the toy env's TrainSettings (seed 3, no progress bar)."""
-    def make(out, **kw):
-        return TrainSettings(env_id=toy_env_id, algo="ppo", seed=3, out=out, hyperparams_dir=toy_hp,
-                             progress_bar=False, **kw)
-    return make
+def settings(toy_settings):
+    """``settings(out, **kw)``: the toy env's TrainSettings."""
+    return lambda out, **kw: toy_settings(out, **kw)
 
 
 def test_train_writes_checkpoints_best_final_and_tensorboard(settings, toy_env_id, tmp_path):
