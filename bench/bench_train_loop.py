@@ -82,17 +82,18 @@ class _Clock:
 
 def env_alone(env_id: str, env_kwargs: dict, steps: int, seed: int) -> dict:
     """Steps/s of one unwrapped env with random actions, timed by ``bench/bench_env.py``'s timer
-    (CPU time: between resets, and in 100-step episodes with their resets)."""
+    (CPU time: between resets, and in 100-step episodes with their resets), and the median of 10
+    fresh resets (wall clock, ms)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_env import _time_env
 
     env = gym.make(env_id, disable_env_checker=True, **env_kwargs)
     base = env.unwrapped
     base.reset(seed=seed)
-    r = _time_env(base, steps, resets=1, seed=seed)
+    r = _time_env(base, steps, resets=10, seed=seed)
     env.close()
     return {"env_steps_per_s": r["cpu_steps_per_s"], "env_steps_per_s_with_resets": r["cpu_steps_per_s_with_resets"],
-            "env_wall_steps_per_s_with_resets": r["steps_per_s_with_resets"]}
+            "env_wall_steps_per_s_with_resets": r["steps_per_s_with_resets"], "env_reset_ms_median": r["reset_ms_median"]}
 
 
 def train_loop(env_id: str, n_envs: int, timesteps: int, seed: int, env_kwargs: dict, n_steps: int | None,

@@ -24,9 +24,9 @@ END = "<!-- end of speed table -->"
 
 def table(rows: list[dict]) -> str:
     """The markdown table of the rows that record their provenance."""
-    head = ("| commit | env | n_envs x n_steps | vec env | scene pool | env alone, steps/s | "
-            "train loop, steps/s (CPU) | wall steps/s | env | wrappers | policy | update |\n"
-            "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    head = ("| commit | env | n_envs x n_steps | vec env | scene pool | env alone, steps/s (no resets) | "
+            "fresh reset, ms | train loop, steps/s (CPU) | wall steps/s | env | wrappers | policy | update |\n"
+            "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for r in rows:
         prov = r.get("provenance")
@@ -35,10 +35,15 @@ def table(rows: list[dict]) -> str:
         ms = r["ms_per_step"]
         lines.append(
             f"| {str(prov.get('commit'))[:7]} | {r['env']} | {r['n_envs']} x {r['n_steps']} | {r.get('vec_env', 'dummy')} "
-            f"| {r.get('scene_pool') or 'off'} | {r['env_steps_per_s_with_resets']:.0f} | {r['learn_steps_per_s']:.0f} "
+            f"| {r.get('scene_pool') or 'off'} | {r['env_steps_per_s_with_resets']:.0f} ({r['env_steps_per_s']:.0f}) "
+            f"| {_ms(r.get('env_reset_ms_median'))} | {r['learn_steps_per_s']:.0f} "
             f"| {r['learn_wall_steps_per_s']:.0f} | {ms['env']:.2f} | {ms['wrappers']:.2f} "
             f"| {ms['policy+buffer+callbacks']:.2f} | {ms['update']:.2f} |")
     return "\n".join(lines)
+
+
+def _ms(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0f}"
 
 
 def render(doc: str, rows: list[dict]) -> str:
