@@ -49,6 +49,8 @@ import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "results" / "bench_train_loop.jsonl"
+WARM_RESETS = 30
+"""Untimed resets before the env-alone timing: a training run has embedded its goals' labels long before."""
 
 
 class _Clock:
@@ -83,13 +85,14 @@ class _Clock:
 def env_alone(env_id: str, env_kwargs: dict, steps: int, seed: int) -> dict:
     """Steps/s of one unwrapped env with random actions, timed by ``bench/bench_env.py``'s timer
     (CPU time: between resets, and in 100-step episodes with their resets), and the median of 10
-    fresh resets (wall clock, ms)."""
+    fresh resets (wall clock, ms), after ``WARM_RESETS`` untimed ones."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_env import _time_env
 
     env = gym.make(env_id, disable_env_checker=True, **env_kwargs)
     base = env.unwrapped
-    base.reset(seed=seed)
+    for i in range(WARM_RESETS):  # the detector embeds each goal's labels once: warm that cache first
+        base.reset(seed=seed + 500 + i)
     r = _time_env(base, steps, resets=10, seed=seed)
     env.close()
     return {"env_steps_per_s": r["cpu_steps_per_s"], "env_steps_per_s_with_resets": r["cpu_steps_per_s_with_resets"],
