@@ -42,13 +42,13 @@ from openad_gym.agents.curves import CURVES_FILE, CurveCallback, CurveSettings
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
-from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents import resume
+from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.wrappers import RecoverEnvErrors
-from openad_gym.envs.scene_pool import ScenePool
 from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
 from openad_gym.atomic import write_json
 from openad_gym.envs.registration import GRASP_ID
+from openad_gym.envs.scene_pool import ScenePool, ScenePoolConfig
 
 MAX_SEED = 2**31 - 1
 
@@ -106,8 +106,6 @@ class TrainSettings:
 
 def parse_scene_pool(text: str) -> dict[str, int] | None:
     """``--scene-pool``: "SIZE,REUSE" -> ScenePool keywords; "off" -> None; else a ValueError."""
-    from openad_gym.envs.scene_pool import ScenePoolConfig
-
     if text == "off":
         return None
     parts = str(text).split(",")
@@ -163,7 +161,8 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool,
     # Monitor (and to SB3's evaluation, which counts episodes by Monitor's records). The scene pool
     # is for training only: evaluation always draws fresh.
     venv = make_vec_env(
-        _RecoveringEnv(cfg.env_id, cfg.scene_pool if training else None), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
+        _RecoveringEnv(cfg.env_id, cfg.scene_pool if training else None), n_envs=n_envs, seed=seed,
+        vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
         monitor_kwargs={"info_keywords": ("is_success",)},
         wrapper_class=PregraspStarts if pregrasp_share is not None else None,
         wrapper_kwargs={"share": pregrasp_share} if pregrasp_share is not None else None,
