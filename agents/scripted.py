@@ -38,9 +38,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from openad_gym.control.grasp_planner import (GRASP_DEPTHS, TALL_REGION, GraspPlan, choose_approach,
-                                            complete_by_symmetry, plan_grasp,
-                                            plan_side_grasp, plan_touch)
+from openad_gym.control.grasp_planner import (GRASP_DEPTHS, SIDE_FINGER_REACH, SIDE_PAD_REACH, TALL_REGION,
+                                            GraspPlan, choose_approach, complete_by_symmetry, plan_grasp,
+                                            plan_side_grasp, plan_touch, side_clearance)
 from openad_gym.envs.config import GRASP_PRIMITIVE
 from openad_gym.transforms import object_to_world, tool_rotation_cs, wrap_angle, yaw_of_cs
 
@@ -194,6 +194,7 @@ class ScriptedPolicy:
             self.yaw_dims = 1  # the entry after the yaw rate is the orientation (> 0 horizontal)
         self.side, self._cloud_top = False, None
         self._beside, self._leg = np.zeros(3), 0
+        self._body_radius = 0.0
         if self.task == "touch":
             cloud = perceived_cloud(env)
             if cloud is not None:
@@ -235,6 +236,7 @@ class ScriptedPolicy:
         self.target_yaw = float(plan.yaw) if self.yaw_dims else None
         if self.side:
             self._side_dir = np.array([np.cos(plan.yaw), np.sin(plan.yaw), 0.0])
+            self._body_radius = side_clearance(points, plan.centre)
 
     def _plan_side(self, points: np.ndarray, scores: np.ndarray, table_z: float) -> GraspPlan:
         """A horizontal grasp on the cloud (the robot base is the world origin)."""
@@ -345,7 +347,7 @@ class ScriptedPolicy:
         from openad_gym.envs.control import SIDE_HOME_TCP
 
         origin = table_centre(self._env)
-        standoff = target - c.side_standoff * self._side_dir
+        standoff = target - max(c.side_standoff, self._body_radius + SIDE_PAD_REACH) * self._side_dir
         if self.phase == "approach":  # auto starts top-down: first over to SIDE_HOME_TCP (high up), turn there
             if self.approach_mode == "auto" and not self._is_horizontal():
                 home = np.asarray(SIDE_HOME_TCP) - origin
@@ -365,7 +367,7 @@ class ScriptedPolicy:
             u = np.array([-self._side_dir[1], self._side_dir[0], 0.0])
             start = self._history[0] if self._history else tcp
             u = u if (start - target)[:2] @ u[:2] >= 0 else -u
-            self._beside = c.side_beside * u
+            self._beside = max(c.side_beside, self._body_radius + SIDE_FINGER_REACH) * u
             goal = target + self._beside
             goal[2] = target[2] + 0.02
             if self._reached(tcp, goal, obs) or (np.linalg.norm(goal - tcp) < 3 * c.reach_tol

@@ -293,19 +293,22 @@ class OpenADBaseEnv(gymnasium.Env):
         super().reset(seed=seed)
         options = check_options(options)
         self.sampler.task_affordances = self.task_affordances  # a test may lift the task's restriction
-        # A draw whose goal region no finger can reach, or the camera sees too little of, is drawn
-        # again (category and goal stay as the options fix them; every redraw comes from the
-        # generator the episode seed set, so a seed gives the same episode under the detector and
-        # the oracle); an instance fixed to the last detail is kept. Rejected draws never reach
-        # the detector; the last one is scored whatever it is.
+        # A draw whose goal region no finger can reach, or the camera sees too little of, or the
+        # task refuses (``_task_drawable``), is drawn again (category and goal stay as the options
+        # fix them; every redraw comes from the generator the episode seed set, so a seed gives
+        # the same episode under the detector and the oracle); an instance fixed to the last detail
+        # is kept. Rejected draws never reach the detector; the last one is scored whatever it is.
         fixed = "object_params" in options and "object_pose" in options
         tries = 1 if fixed or not self.cfg.reachable_goals else MAX_REDRAWS
         for attempt in range(tries):
             draw = self.sampler.draw(self.np_random, options)  # a refused option raises here: nothing changed
             self.episode = None  # the scene is rebuilt for the draw: the last episode cannot be stepped on
             episode = self._build_episode(draw)
+            last = attempt == tries - 1
+            if not last and not self._task_drawable(episode):
+                continue
             pending = self.perceiver.prepare(capture_object(self.scene, episode.obj, self.cfg.zoom_resolution),
-                                             episode.perception_goal(), must_score=attempt == tries - 1)
+                                             episode.perception_goal(), must_score=last)
             if pending.observable:
                 break
         return PendingReset(episode, pending, tries)
@@ -372,6 +375,11 @@ class OpenADBaseEnv(gymnasium.Env):
             trim_heap()  # earlier episodes' models and data are gone: give their memory back (openad_gym/memory.py)
         self._resets += 1
         return obs, info
+
+    def _task_drawable(self, episode: Episode) -> bool:
+        """Whether the task can be done on this draw at all (a task may refuse more than the
+        unreachable and unseen goals the base env redraws; the Grasp env: a body too wide)."""
+        return True
 
     def _build_episode(self, draw: EpisodeDraw) -> Episode:
         """Rebuild the scene with the drawn object and hold the arm; the episode's fixed facts."""

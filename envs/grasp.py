@@ -37,6 +37,7 @@ import numpy as np
 from gymnasium import spaces
 
 from openad_gym.affordance.text import LRUCache
+from openad_gym.control.grasp_planner import body_fits
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.envs.affordance_view import AffordanceView
 from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
@@ -110,6 +111,16 @@ class OpenADGraspEnv(OpenADBaseEnv):
             side = side_space() if self.cfg.grasp_approach != "top" else {}
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space(), **side,
                                                   **near})
+
+    def _task_drawable(self, episode) -> bool:
+        """A body goal (``wrap_grasp``) only where a horizontal grasp can span the body at some height
+        (the true region's slices, :func:`~openad_gym.control.grasp_planner.body_fits`): a mug or a
+        vase wider than the stroke everywhere the tool can take it is drawn again, as a goal no
+        finger can reach is."""
+        if episode.goal.affordance not in SIDE_GRASP_AFFORDANCES:
+            return True
+        points, _ = episode.truth.world(*self.scene.object_frame())
+        return body_fits(points, float(self.scene_cfg.table_top_z))
 
     def _reset_task(self) -> None:
         self._tracker = GraspTracker(dt=self.dt)

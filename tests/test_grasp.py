@@ -199,3 +199,24 @@ def test_auto_approach_turns_the_tool_over_with_its_action_entry():
     for _ in range(25):
         env.step(np.array([0, 0, 0, 0, -1.0, -1.0], dtype=np.float32))
     assert tool_z()[2] < -0.99  # and back down
+
+
+def test_body_goals_are_drawn_only_on_bodies_a_horizontal_grasp_can_span():
+    from openad_gym.control.grasp_planner import body_fits
+
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, grasp_approach="auto",
+                   goal_set=[("wrap_grasp", "wrap_grasp"), ("grasp", "grasp")])
+    base = env.unwrapped
+    for s in range(3):
+        env.reset(seed=s, options={"category": "Mug", "goal": "wrap_grasp"})
+        points, _ = base.episode.truth.world(*base.scene.object_frame())
+        assert body_fits(points, base.scene_cfg.table_top_z)
+    mug = dict(height=0.1, wall=0.004, handle_clearance=0.025, handle_radius=0.006, handle_span=0.5, segments=16)
+    # a mug 10 cm across is refused for its body, not for its handle (grasp); a 7 cm one is taken
+    env.reset(seed=0, options={"category": "Mug", "goal": "wrap_grasp", "object_params": {**mug, "radius": 0.048}})
+    assert not base._task_drawable(base.episode)
+    env.reset(seed=0, options={"category": "Mug", "goal": "grasp", "object_params": {**mug, "radius": 0.048}})
+    assert base._task_drawable(base.episode)
+    env.reset(seed=0, options={"category": "Mug", "goal": "wrap_grasp", "object_params": {**mug, "radius": 0.033}})
+    assert base._task_drawable(base.episode)
+    env.close()

@@ -112,6 +112,52 @@ def test_side_grasp_of_a_body_wider_than_the_stroke_is_infeasible():
     assert not evaluate_side_grasp(cloud, scores, 0.07, 0.0).feasible
 
 
+def profile_cloud(radius_at, height=0.22, centre=(0.6, 0.05), n=8000, seed=0):
+    """Points on a round body whose radius at height z is ``radius_at(z)`` (a vase's profile)."""
+    rng = np.random.default_rng(seed)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    z = rng.uniform(0.0, height, n)
+    r = radius_at(z)
+    return np.column_stack([centre[0] + r * np.cos(phi), centre[1] + r * np.sin(phi), z])
+
+
+def vase_radius(z):
+    """A 10 cm belly up to 15 cm, tapering to a 5 cm neck at 18 cm: only the neck fits the stroke."""
+    return np.where(z < 0.15, 0.05, np.maximum(0.025, 0.05 - (z - 0.15) * 0.025 / 0.03))
+
+
+def test_side_grasp_finds_the_narrow_neck_above_a_body_too_wide_for_the_stroke():
+    from openad_gym.control.grasp_planner import plan_side_grasp
+
+    pts = profile_cloud(vase_radius)
+    plan = plan_side_grasp(pts, np.ones(len(pts)), table_z=0.0, base_xy=np.zeros(2))
+    assert plan.feasible and plan.side
+    assert plan.centre[2] > 0.16  # above the belly, where the body narrows
+    assert plan.width < 0.085 - 0.01  # room to spare in the stroke
+    np.testing.assert_allclose(plan.centre[:2], [0.6, 0.05], atol=3e-3)
+
+
+def test_body_fits_only_where_some_reachable_slice_is_narrower_than_the_stroke():
+    from openad_gym.control.grasp_planner import SIDE_MIN_HEIGHT, body_fits
+
+    assert body_fits(profile_cloud(vase_radius), table_z=0.0)
+    assert not body_fits(profile_cloud(lambda z: np.full_like(z, 0.05)), table_z=0.0)  # 10 cm all the way up
+    low_waist = profile_cloud(lambda z: np.where(z < SIDE_MIN_HEIGHT - 0.02, 0.03, 0.05))
+    assert not body_fits(low_waist, table_z=0.0)  # narrow only below where a horizontal tool can go
+    assert body_fits(low_waist + [0.0, 0.0, 0.0], table_z=-0.03)  # the same body on a lower table
+
+
+def test_side_clearance_is_the_widest_reach_of_what_the_tool_sweeps_past():
+    from openad_gym.control.grasp_planner import SIDE_WRIST_DROP, side_clearance
+
+    pts = profile_cloud(vase_radius)
+    centre = np.array([0.6, 0.05, 0.18])
+    assert abs(side_clearance(pts, centre) - 0.05) < 2e-3  # the belly's top (15 cm) is within the sweep
+    assert side_clearance(pts, centre + [0.0, 0.0, 0.03]) < 0.045  # above it only the taper is
+    high = centre + [0.0, 0.0, 0.22 - 0.18 + SIDE_WRIST_DROP]
+    assert side_clearance(pts, high) == 0.0  # nothing at or below the sweep
+
+
 def ring_cloud(radius=0.05, wall=0.004, height=0.10, n=6000, seed=0):
     """Points on a thin-walled open cylinder (a rim's container) standing on z = 0."""
     rng = np.random.default_rng(seed)

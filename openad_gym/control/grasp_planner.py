@@ -193,6 +193,12 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
 SIDE_MIN_HEIGHT = 0.055
 """m above the table the horizontal tool centre keeps: the wrist coupling reaches 3.7 cm below it
 (and the controller keeps the wrist off the table: the tool centre stalls at about 5.4 cm)."""
+SIDE_HEIGHT_STEP = 0.01
+"""m between the heights a horizontal grasp is tried at, up the goal region."""
+SIDE_OFFSETS = (45.0, -45.0, 30.0, -30.0, 60.0, -60.0, 15.0, -15.0, 75.0, -75.0)
+"""Degrees off the line from the robot base a horizontal grasp may come in at."""
+SIDE_ROOM = 0.01
+"""m of the stroke a horizontal grasp prefers to keep spare (a body wider than its slice shows)."""
 
 
 def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -227,21 +233,35 @@ def evaluate_side_grasp(points: np.ndarray, scores: np.ndarray, z: float, yaw: f
     between the pads is too wide for the stroke, something stands in a finger's way in, or
     something sticks out of the body toward the palm (a mug's handle on the near side).
     """
+    return _side_grasp_on_slice(side_slice(points, scores, z, geom), z, yaw, geom)
+
+
+def side_slice(points: np.ndarray, scores: np.ndarray, z: float,
+               geom: GripperGeometry = GripperGeometry()) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+    """The cloud's slice at the pads' height ``z`` for a horizontal grasp: its points, its region
+    mask and the circle through the region's part (a body's axis; ``None`` when not round). The
+    same for every approach, so :func:`plan_side_grasp` cuts it once per height."""
+    band = np.abs(points[:, 2] - z) < geom.pad_half_width + geom.clearance
+    pts, body = points[band], scores[band] >= 0.5
+    return pts, body, fit_circle(pts[body, :2]) if body.sum() >= 6 else None
+
+
+def _side_grasp_on_slice(cut: tuple[np.ndarray, np.ndarray, tuple | None], z: float, yaw: float,
+                         geom: GripperGeometry) -> GraspPlan:
+    """:func:`evaluate_side_grasp` on a slice from :func:`side_slice`."""
+    pts, body, axis = cut
     a = np.array([np.cos(yaw), np.sin(yaw), 0.0])
     u = closing_axis(yaw)
     none = GraspPlan(np.array([0.0, 0.0, z]), float(yaw), 0.0, 0.0, False, side=True)
-    band = np.abs(points[:, 2] - z) < geom.pad_half_width + geom.clearance
-    body = band & (scores >= 0.5)
     if body.sum() < 6:
         return none
-    t_all, s_all = points @ a, points @ u
-    axis = fit_circle(points[body, :2])  # a body's vertical axis: the circle through its slice
+    t_all, s_all = pts @ a, pts @ u
     if axis is not None:
         t_c, s_c = float(axis[0] @ a[:2]), float(axis[0] @ u[:2])
     else:
         t_c = 0.5 * (float(t_all[body].min()) + float(t_all[body].max()))
         s_c = 0.5 * (float(s_all[body].min()) + float(s_all[body].max()))
-    near = band & (np.abs(t_all - t_c) < geom.pad_half_height)
+    near = np.abs(t_all - t_c) < geom.pad_half_height
     if near.sum() < 4:
         return none
     lo, hi = float(s_all[near].min()), float(s_all[near].max())
@@ -253,11 +273,12 @@ def evaluate_side_grasp(points: np.ndarray, scores: np.ndarray, z: float, yaw: f
     half_open = geom.max_opening / 2
     rel_s = s_all - s_c
     finger_band = (np.abs(rel_s) >= half_open - 0.001) & (np.abs(rel_s) <= half_open + geom.finger_thickness)
-    blockers = band & finger_band & (t_all < t_c + geom.pad_half_height)
-    toward_palm = band & (np.abs(rel_s) < half_open) & (t_all < float(t_all[body].min()) - 0.008)
+    blockers = finger_band & (t_all < t_c + geom.pad_half_height)
+    toward_palm = (np.abs(rel_s) < half_open) & (t_all < float(t_all[body].min()) - 0.008)
+    scores_near = body.astype(float)
     near_lo = near & (s_all <= lo + 0.006)
     near_hi = near & (s_all >= hi - 0.006)
-    region_score = float(min(np.mean(scores[near_lo] >= 0.5), np.mean(scores[near_hi] >= 0.5)))
+    region_score = float(min(np.mean(scores_near[near_lo]), np.mean(scores_near[near_hi])))
     # coming in along the approach nothing slides down past the pads' faces: 1 mm each side will do
     fits = width < geom.max_opening - 0.002 and blockers.sum() <= 1 and toward_palm.sum() <= 1
     return GraspPlan(centre, float(yaw), width, region_score, bool(fits), side=True)
@@ -267,10 +288,12 @@ def plan_side_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, base
                     geom: GripperGeometry = GripperGeometry()) -> GraspPlan:
     """The best horizontal grasp around the region of a scored cloud (world frame).
 
-    Heights: the region's 15/30/50/70/85 % height quantiles (at least :data:`SIDE_MIN_HEIGHT` above the
-    table); approaches: 30-60 degrees either side of the line from the robot base ``base_xy``
-    to the region (straight out from the base, the iiwa cannot hold a horizontal tool close in).
-    Best: region contacts, then a snug fit, then the approach nearest 45 degrees off that line.
+    Heights: every :data:`SIDE_HEIGHT_STEP` up the region (at least :data:`SIDE_MIN_HEIGHT` above
+    the table), so a vase's neck or a bottle's waist is found between a too-wide belly and
+    shoulder; approaches: :data:`SIDE_OFFSETS` either side of the line from the robot base
+    ``base_xy`` to the region (straight out from the base, the iiwa cannot hold a horizontal tool
+    close in). Best: feasible, region contacts (to 0.1), room in the stroke (at least
+    :data:`SIDE_ROOM` to spare), the approach nearest 45 degrees off that line, the narrowest.
     """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
@@ -280,17 +303,19 @@ def plan_side_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, base
     rz = points[region, 2]
     radial_xy = points[region, :2].mean(axis=0) - np.asarray(base_xy, dtype=float)
     radial = float(np.arctan2(radial_xy[1], radial_xy[0]))
+    low = max(float(rz.min()) + geom.pad_half_width, table_z + SIDE_MIN_HEIGHT)
+    high = float(rz.max()) - 0.5 * geom.pad_half_width
+    heights = np.arange(low, high + 1e-9, SIDE_HEIGHT_STEP) if high >= low else np.array([low])
     best, best_key = None, None
-    for q in (0.5, 0.3, 0.7, 0.85, 0.15):
-        z = max(float(np.quantile(rz, q)), table_z + SIDE_MIN_HEIGHT)
-        for off in np.radians([45.0, -45.0, 30.0, -30.0, 60.0, -60.0]):
-            plan = evaluate_side_grasp(points, scores, z, radial + float(off), geom)
+    for z in heights:
+        cut = side_slice(points, scores, float(z), geom)
+        for off in np.radians(SIDE_OFFSETS):
+            plan = _side_grasp_on_slice(cut, float(z), radial + float(off), geom)
             if plan.width <= 0.0:  # no body at that height
                 continue
-            # feasible first, then region contacts, a snug part, the approach nearest 45 degrees;
             # with nothing feasible the narrowest slice (the fingers may still close on it)
-            key = (plan.feasible, round(plan.region_score, 2) if plan.feasible else -plan.width,
-                   -abs(plan.width - 0.04) > -0.03, -abs(abs(off) - np.pi / 4))
+            key = (plan.feasible, round(plan.region_score, 1) if plan.feasible else -plan.width,
+                   plan.width <= geom.max_opening - SIDE_ROOM, -round(abs(abs(off) - np.pi / 4), 2), -plan.width)
             if best_key is None or key > best_key:
                 best, best_key = plan, key
     if best is None:
@@ -298,6 +323,39 @@ def plan_side_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, base
         c[2] = max(c[2], table_z + SIDE_MIN_HEIGHT)
         return GraspPlan(c, radial + np.pi / 4, 0.0, 0.0, False, side=True)
     return best
+
+
+SIDE_FINGER_REACH = 0.0725
+"""m from a horizontal tool centre's path beside a body to the body's surface: half the open
+stroke, a finger's thickness and 1.5 cm to spare (the path passes beside, across the closing axis)."""
+SIDE_PAD_REACH = 0.0325
+"""m from a horizontal tool's standoff point to the body's surface: the pads' half depth and 1.5 cm."""
+SIDE_WRIST_DROP = 0.04
+"""m below a horizontal tool centre that the wrist and fingers reach (the wrist coupling: 3.7 cm)."""
+
+
+def side_clearance(points: np.ndarray, centre: np.ndarray, drop: float = SIDE_WRIST_DROP) -> float:
+    """How far (m) the cloud reaches out horizontally from ``centre``'s vertical axis at the heights
+    a horizontal tool at ``centre`` sweeps (from ``drop`` below it up): a belly below a neck grasp,
+    a handle, a flared lip. The way in must pass beyond it."""
+    points = np.asarray(points, dtype=float)
+    sweep = points[:, 2] > float(centre[2]) - drop
+    if not sweep.any():
+        return 0.0
+    return float(np.linalg.norm(points[sweep, :2] - np.asarray(centre, dtype=float)[:2], axis=1).max())
+
+
+def body_fits(points: np.ndarray, table_z: float, geom: GripperGeometry = GripperGeometry(),
+              spare: float = 0.004) -> bool:
+    """Whether a horizontal grasp could span a body somewhere: at some height a horizontal tool
+    centre can take (:data:`SIDE_MIN_HEIGHT` above the table ``table_z`` or more) the slice of
+    ``points`` (a body's surface, world frame) is round and ``spare`` m narrower than the stroke."""
+    points = np.asarray(points, dtype=float)
+    for z in np.arange(table_z + SIDE_MIN_HEIGHT, float(points[:, 2].max()) + 1e-9, SIDE_HEIGHT_STEP):
+        fit = fit_circle(points[np.abs(points[:, 2] - z) < geom.pad_half_width, :2])
+        if fit is not None and 2.0 * fit[1] < geom.max_opening - spare:
+            return True
+    return False
 
 
 TALL_REGION = 0.07
