@@ -195,6 +195,7 @@ class ScriptedPolicy:
         self.side, self._cloud_top = False, None
         self._beside, self._leg = np.zeros(3), 0
         self._body_radius = 0.0
+        self._back_out: np.ndarray | None = None
         if self.task == "touch":
             cloud = perceived_cloud(env)
             if cloud is not None:
@@ -288,6 +289,11 @@ class ScriptedPolicy:
     def _grasp(self, obs: dict[str, np.ndarray], tcp: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
         c = self.cfg
         up = np.array([0.0, 0.0, 1.0])
+        if self._back_out is not None:  # out of a failed horizontal grasp the way the tool came in
+            if np.linalg.norm(self._back_out - tcp) < 2 * c.reach_tol or self._stalled():
+                self._back_out = None
+            else:
+                return self._back_out, c.gripper_open
         if self.side and self.phase in ("approach", "flip", "over", "descend"):
             return self._side_approach(obs, tcp, target)
         if self.phase == "approach":
@@ -316,6 +322,7 @@ class ScriptedPolicy:
             self._command = np.asarray(obs["tcp_pos"], dtype=float).copy()
             self._tried.append(np.asarray(target, dtype=float).copy())
             self._attempts += 1
+            self._back_out_of_side_grasp(np.asarray(obs["tcp_pos"], dtype=float))
             self._plan_grasp(obs)
             self._advance("approach")
             return np.asarray(obs["tcp_pos"], dtype=float), c.gripper_open
@@ -328,6 +335,7 @@ class ScriptedPolicy:
         if self.phase == "release":  # a failed lift: open, rise, then plan another grasp
             if self.steps_in_phase >= c.release_steps:
                 self._attempts += 1
+                self._back_out_of_side_grasp(tcp)
                 self._plan_grasp(obs)
                 self._advance("approach")
             return np.array([tcp[0], tcp[1], self._lift_z + 0.05]), c.gripper_open
@@ -392,6 +400,18 @@ class ScriptedPolicy:
             self._advance("close")
         return target, c.gripper_open
 
+    def _back_out_of_side_grasp(self, tcp: np.ndarray) -> None:
+        """After a failed horizontal grasp the fingers still straddle the body: the next move
+        backs straight out along the tool's axis, clear of it, before any other way in."""
+        if not self.side:
+            return
+        axis = self._tcp_mat()[:, 2].copy()
+        axis[2] = 0.0
+        if np.linalg.norm(axis) < 0.5:  # not horizontal after all
+            return
+        self._back_out = tcp - axis / np.linalg.norm(axis) * (self._body_radius + SIDE_PAD_REACH)
+        self._history = []
+
     def _tcp_mat(self) -> np.ndarray:
         """The tool frame's rotation (the gripper frame of the observation's vectors)."""
         scene = self._env.unwrapped.scene
@@ -446,10 +466,11 @@ class ScriptedPolicy:
         if self.yaw_dims:
             rate = 0.0
             turning = ("over", "descend") if self.side else ("approach", "descend")
-            if self.target_yaw is not None and self.phase in turning:
+            if self.target_yaw is not None and self.phase in turning and self._back_out is None:
                 rate = float(np.clip(wrap_angle(self.target_yaw - _yaw(obs)) / self.cfg.max_yaw_step, -1.0, 1.0))
             yaw = [rate] + [0.0] * (self.yaw_dims - 1)
             if self.approach_mode == "auto":
-                horizontal = self.side and self.phase not in ("approach",)
+                # backing out of a failed horizontal grasp, the tool stays horizontal until clear
+                horizontal = self._back_out is not None or (self.side and self.phase not in ("approach",))
                 yaw.append(1.0 if horizontal else -1.0)
         return np.asarray([*move, *yaw, grip], dtype=np.float32)

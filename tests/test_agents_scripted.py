@@ -81,3 +81,32 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
     assert info["is_success"] and triggers >= 2
     assert np.linalg.norm(centres[-1][:2] - centres[0][:2]) >= 0.02  # the retry went elsewhere
     env.close()
+
+
+def test_after_a_failed_horizontal_grasp_the_tool_backs_out_without_knocking_the_body():
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="auto",
+                   goal_set=[("wrap_grasp", "wrap_grasp")])
+    obs, info = env.reset(seed=3004, options={"category": "Vase"})  # its first neck grasp slips
+    base = env.unwrapped
+    rest = base.scene.data.xpos[base.scene.object_body_id].copy()
+    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol.reset(env, obs, info)
+    assert pol.side
+    failed_at, moved, axes = None, [], []
+    for t in range(200):
+        obs, r, term, trunc, info = env.step(pol.act(obs))
+        if failed_at is None and info["grasp_attempts"] == 1:
+            failed_at = t
+        if failed_at is not None:
+            if info["grasp_attempts"] > 1 or term or trunc:
+                break
+            moved.append(np.linalg.norm(base.scene.data.xpos[base.scene.object_body_id] - rest))
+            axes.append(base.scene.data.site_xmat[base.scene.tcp_site_id].reshape(3, 3)[2, 2])
+    assert failed_at is not None and not info["is_success"]
+    assert len(moved) > 5 and max(moved) < 0.01  # the vase still stands where it stood
+    assert max(abs(a) for a in axes[:5]) < 0.1  # the tool stays horizontal while it backs out
+    env.close()
