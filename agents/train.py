@@ -42,6 +42,7 @@ from openad_gym.agents.curves import CURVES_FILE, CurveCallback, CurveSettings
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
+from openad_gym.agents.finetune import FineTuneConfig
 from openad_gym.agents import resume
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.wrappers import RecoverEnvErrors
@@ -78,6 +79,7 @@ class TrainSettings:
     pregrasp_until: int = 0       # ... falling linearly to 0 at this env step
     freeze_normalization: bool = False  # keep a resumed checkpoint's VecNormalize statistics fixed (fine-tuning)
     curve: CurveSettings | None = None  # a learning curve (curves.csv); the CLI's default: every 100k steps
+    finetune: FineTuneConfig = field(default_factory=FineTuneConfig)  # levers for fine-tuning a clone (--resume)
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
@@ -85,6 +87,9 @@ class TrainSettings:
         if self.freeze_normalization and self.resume is None:
             raise ValueError("--freeze-normalization keeps the statistics of the checkpoint a run resumes from; "
                              "pass --resume")
+        if self.finetune.active and self.resume is None:
+            raise ValueError("--critic-warmup, --anchor and --learning-rate fine-tune the policy a run resumes "
+                             "from; pass --resume")
         if self.pregrasp_starts > 0.0:
             if self.env_id != GRASP_ID:
                 raise ValueError(f"--pregrasp-starts is a curriculum for {GRASP_ID} (it starts episodes over "
@@ -257,8 +262,10 @@ def train(s: TrainSettings) -> TrainResult:
                 # fine-tuning a behaviour-cloned policy: its inputs keep the scale it was fitted on
                 stats.training = not s.freeze_normalization
                 venv = stats
+            lr = s.finetune.learning_rate
             model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
-                                  tensorboard_log=str(out / "tb"))
+                                  tensorboard_log=str(out / "tb"),
+                                  custom_objects=None if lr is None else {"learning_rate": lr})
             _check_budget(resume_from, int(model.num_timesteps), cfg.n_timesteps)
             state = resume.load(resume_from) if cfg.vec_env == "dummy" else None
             why = None if state is None else resume.mismatch(state, recipe)
@@ -313,6 +320,7 @@ def train(s: TrainSettings) -> TrainResult:
                 callbacks = [checkpoint, evaluator] + ([curve] if curve is not None else [])
                 if curriculum:
                     callbacks.append(PregraspCurriculum(s.pregrasp_starts, s.pregrasp_until))
+                callbacks += s.finetune.callbacks()
                 model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                             reset_num_timesteps=resume_from is None, tb_log_name="run",
                             progress_bar=s.progress_bar)
