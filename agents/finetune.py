@@ -17,6 +17,8 @@ behaves as an unbroken one. ``train --resume CLONE --critic-warmup N --anchor CL
 
 from __future__ import annotations
 
+import random
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,6 +61,18 @@ class FineTuneConfig:
         if self.anchor is not None:
             out.append(CloneAnchor(self.anchor, self.anchor_coef, self.anchor_epochs))
         return out
+
+
+@contextmanager
+def kept_random_state():
+    """Python's, NumPy's and torch's global random states as they were on entry, restored on exit."""
+    states = random.getstate(), np.random.get_state(), torch.get_rng_state()
+    try:
+        yield
+    finally:
+        random.setstate(states[0])
+        np.random.set_state(states[1])
+        torch.set_rng_state(states[2])
 
 
 def actor_parameters(policy) -> list[torch.nn.Parameter]:
@@ -111,11 +125,11 @@ class CloneAnchor(BaseCallback):
 
     def _on_training_start(self) -> None:
         algo = type(self.model)
-        self.clone = algo.load(str(self.clone_path / "model.zip"), device="cpu").policy
+        with kept_random_state():  # SB3's load seeds the global generators with the clone's seed
+            self.clone = algo.load(str(self.clone_path / "model.zip"), device="cpu").policy
         self.clone.set_training_mode(False)
         for p in self.clone.parameters():
             p.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(actor_parameters(self.model.policy), lr=1e-4)
 
     def _on_rollout_end(self) -> None:
         obs = self.model.rollout_buffer.observations  # (n_steps, n_envs, ...) per key
@@ -123,15 +137,22 @@ class CloneAnchor(BaseCallback):
         self._obs = {k: flat(v) for k, v in obs.items()} if isinstance(obs, dict) else flat(obs)
 
     def _on_rollout_start(self) -> None:  # the previous rollout's update has just run
+        self._anchor_phase()
+
+    def _on_training_end(self) -> None:  # after the last update
+        self._anchor_phase()
+
+    def _anchor_phase(self) -> None:
         if self._obs is None:
             return
         policy = self.model.policy
         if not any(p.requires_grad for p in actor_parameters(policy)):  # the actor is frozen (CriticWarmup)
             self._obs = None
             return
+        # a fresh optimizer each phase: nothing outside the model's weights carries over, so a run
+        # resumed from a checkpoint (taken after this phase) goes on exactly as an unbroken one
         lr = float(self.model.lr_schedule(self.model._current_progress_remaining))
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr
+        optimizer = torch.optim.Adam(actor_parameters(policy), lr=lr)
         n = len(next(iter(self._obs.values()))) if isinstance(self._obs, dict) else len(self._obs)
         kls = []
         for _ in range(self.epochs):
@@ -143,9 +164,9 @@ class CloneAnchor(BaseCallback):
                     target = self.clone.get_distribution(obs_t).distribution
                 kl = torch.distributions.kl_divergence(target, policy.get_distribution(obs_t).distribution)
                 loss = self.coef * kl.sum(-1).mean()
-                self.optimizer.zero_grad()
+                optimizer.zero_grad()
                 loss.backward()
-                self.optimizer.step()
+                optimizer.step()
                 kls.append(float(loss.detach()) / self.coef)
         self.last_kl = float(np.mean(kls))
         self.logger.record("finetune/kl_to_clone", self.last_kl)

@@ -317,10 +317,10 @@ def train(s: TrainSettings) -> TrainResult:
             if remaining > 0:
                 # With reset_num_timesteps=False SB3 trains while num_timesteps < num_timesteps +
                 # remaining, i.e. up to the budget, exactly as an uninterrupted run does.
-                callbacks = [checkpoint, evaluator] + ([curve] if curve is not None else [])
+                # the fine-tuning levers act at a rollout's start before the checkpoint there is taken
+                callbacks = s.finetune.callbacks() + [checkpoint, evaluator] + ([curve] if curve is not None else [])
                 if curriculum:
                     callbacks.append(PregraspCurriculum(s.pregrasp_starts, s.pregrasp_until))
-                callbacks += s.finetune.callbacks()
                 model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                             reset_num_timesteps=resume_from is None, tb_log_name="run",
                             progress_bar=s.progress_bar)

@@ -96,3 +96,17 @@ def test_bad_levers_are_named(toy_settings, clone, tmp_path):
         FineTuneConfig(anchor=tmp_path / "nowhere")
     with pytest.raises(ValueError, match="fine-tune the policy a run resumes from; pass --resume"):
         toy_settings(tmp_path / "x", finetune=FineTuneConfig(critic_warmup=100))
+
+
+def test_an_anchored_fine_tune_resumed_from_a_checkpoint_ends_as_the_unbroken_one(toy_settings, clone, tmp_path):
+    levers = FineTuneConfig(critic_warmup=512, anchor=clone, anchor_coef=5.0, learning_rate=1e-3)
+    budget = 256 + 1024
+    train(toy_settings(tmp_path / "whole", timesteps=budget, resume=clone, freeze_normalization=True,
+                       finetune=levers))
+    middle = [c for c in checkpoint_dirs(tmp_path / "whole" / "checkpoints") if c.name == "step_768"]
+    assert middle  # after the warm-up, with anchor phases before and after it
+    train(toy_settings(tmp_path / "again", timesteps=budget, resume=middle[0], freeze_normalization=True,
+                       finetune=levers))
+    whole = torch.cat([*actor_and_critic(tmp_path / "whole" / "final")])
+    again = torch.cat([*actor_and_critic(tmp_path / "again" / "final")])
+    assert torch.equal(whole, again)
