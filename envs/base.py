@@ -174,6 +174,7 @@ class OpenADBaseEnv(gymnasium.Env):
         self.scene_cfg = cfg.scene or SceneConfig()
         self.dt = self.scene_cfg.control_dt
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.task_affordances = self._affordances(cfg)
         self.sampler = EpisodeSampler.from_config(cfg, self.task_affordances, type(self).__name__, self.unreachable)
         self.goals = self.sampler.goals
         self.detector = self._load_detector() if cfg.perception == "detector" else cfg.detector
@@ -375,6 +376,10 @@ class OpenADBaseEnv(gymnasium.Env):
             trim_heap()  # earlier episodes' models and data are gone: give their memory back (openad_gym/memory.py)
         self._resets += 1
         return obs, info
+
+    def _affordances(self, cfg: EnvConfig) -> tuple[str, ...] | None:
+        """The affordances goals may name under ``cfg`` (the class's ``task_affordances``)."""
+        return type(self).task_affordances
 
     def _task_drawable(self, episode: Episode) -> bool:
         """Whether the task can be done on this draw at all (a task may refuse more than the

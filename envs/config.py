@@ -24,7 +24,7 @@ from openad_gym.vocabulary import TABLETOP_CATEGORIES, check_category
 CONTROL_MODES = ("pd_ee_delta_pos", "pd_ee_delta_pos_yaw", "pd_ee_delta_pos_yaw_grasp")
 GRASP_APPROACHES = ("top", "side", "auto")
 """How the gripper comes to the object (``grasp_approach``): ``"top"`` pointing straight down (the
-default), ``"side"`` horizontal (fingers closing horizontally around a body), ``"auto"`` either,
+dataclass default; OpenADGrasp-v0 registers ``"auto"``, envs/registration.py), ``"side"`` horizontal (fingers closing horizontally around a body), ``"auto"`` either,
 chosen by an extra action entry before the gripper entry (> 0 horizontal). With ``"side"`` or
 ``"auto"`` the Grasp env draws ``wrap_grasp`` goals too."""
 GRASP_PRIMITIVE = "pd_ee_delta_pos_yaw_grasp"
@@ -108,7 +108,9 @@ class EnvConfig:
         _check_choice("grasp_approach", self.grasp_approach, GRASP_APPROACHES)
         if self.grasp_approach != "top" and self.control_mode == "pd_ee_delta_pos":
             raise ValueError(f"grasp_approach {self.grasp_approach!r} needs a yaw control mode (the yaw turns the "
-                             f"horizontal gripper about the vertical); control_mode is {self.control_mode!r}")
+                             f"horizontal gripper about the vertical); control_mode is {self.control_mode!r}: "
+                             f"pass grasp_approach='top' for the top-down gripper alone (OpenADGrasp-v0's "
+                             f"default is 'auto')")
         check_reward_mode(self.reward_mode)
         _check_choice("perception", self.perception, PERCEPTION_MODES)
         _check_choice("label_set", self.label_set, LABEL_SETS)

@@ -95,9 +95,6 @@ class OpenADGraspEnv(OpenADBaseEnv):
     reward_modes = ("dense", "sparse")
 
     def __init__(self, render_mode: str | None = None, **kwargs) -> None:
-        approach = kwargs.get("grasp_approach", "top")
-        if isinstance(approach, str) and approach != "top":  # EnvConfig validates the value itself
-            self.task_affordances = grasp_affordances(approach)
         super().__init__(render_mode=render_mode, **kwargs)
         self.proposal: GraspProposal | None = None  # planned on the current view when first observed
         self._start = "home"  # the reset option of the episode being reset
@@ -111,6 +108,9 @@ class OpenADGraspEnv(OpenADBaseEnv):
             side = side_space() if self.cfg.grasp_approach != "top" else {}
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **proposal_space(), **side,
                                                   **near})
+
+    def _affordances(self, cfg) -> tuple[str, ...]:
+        return grasp_affordances(cfg.grasp_approach)
 
     def _task_drawable(self, episode) -> bool:
         """A body goal (``wrap_grasp``) only where a horizontal grasp can span the body at some height

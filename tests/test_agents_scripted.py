@@ -63,7 +63,8 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
     from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes
     from openad_gym.envs.sampler import plan_options
 
-    env = gym.make("OpenADGrasp-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", control_mode="pd_ee_delta_pos_yaw_grasp",
+                   grasp_approach="top")
     plan = plan_episodes(load_goals("train"), env_categories(env), 11, 1000, env_task_affordances(env))[10]
     obs, info = env.reset(seed=plan.seed, options=plan_options(plan))  # the first grasp fails
     pol = ScriptedPolicy("OpenADGrasp-v0")

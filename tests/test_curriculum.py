@@ -28,7 +28,7 @@ def test_share_falls_linearly_to_zero():
 
 
 def test_pregrasp_start_puts_the_open_tool_over_the_proposal():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True, grasp_approach="top")
     # seed 1006: a knife by its handle (from the pregrasp start one trigger lifts 4 of the 12
     # episodes from seed 1000, oracle masks; seed 1004's mug did until the planner's grasps from
     # above a part's top)

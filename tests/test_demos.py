@@ -194,7 +194,7 @@ class _Learner:
 
 
 def test_dagger_records_the_planners_labels_on_the_learners_states_and_tracks_its_grasps():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", max_episode_steps=12)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", max_episode_steps=12, grasp_approach="top")
     plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
     planner = _Recording("OpenADGrasp-v0")
     ep = record_episode(env, planner, plan.seed, plan_options(plan), executor=_Learner())

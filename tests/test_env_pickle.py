@@ -87,7 +87,8 @@ def test_touch_copy_mid_episode_steps_on_as_the_original(kw):
 
 
 def test_grasp_copy_runs_the_primitive_as_the_original():
-    env = _mid_episode("OpenADGrasp-v0", options={"start": "pregrasp"})  # the registered defaults
+    # the registered defaults but a top-down gripper: the pregrasp start is over a top-down grasp
+    env = _mid_episode("OpenADGrasp-v0", options={"start": "pregrasp"}, grasp_approach="top")
     assert env.unwrapped.cfg.control_mode == "pd_ee_delta_pos_yaw_grasp"
     envs = [env, *_copies(env)]
     down = np.zeros(env.action_space.shape, np.float32)

@@ -54,7 +54,8 @@ def neck_height(env) -> float:
 
 def test_grasping_the_neck_and_lifting_succeeds():
     # the gripper closed by the action (not the default grasp primitive): the success check itself
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos",
+                   grasp_approach="top")
     env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
     infos = scripted_grasp(env, neck_height(env))
     last = infos[-1]
@@ -66,7 +67,7 @@ def test_grasping_the_neck_and_lifting_succeeds():
 
 def test_grasping_outside_the_goal_region_is_no_success():
     env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, terminate_on_success=False,
-                   control_mode="pd_ee_delta_pos")
+                   control_mode="pd_ee_delta_pos", grasp_approach="top")
     # the goal is the body (wrap_grasp, not a Grasp goal: lifted here only to test the success
     # check), the fingers take the neck
     env.unwrapped.task_affordances = None
@@ -92,7 +93,7 @@ def test_hold_timer_needs_uninterrupted_lifted_grasp():
 def test_grasp_goals_are_the_graspable_affordances():
     from openad_gym.envs.grasp import GRASP_AFFORDANCES
 
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, goal_set="all")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, goal_set="all", grasp_approach="top")
     assert {g.affordance for g in env.unwrapped.goals} == set(GRASP_AFFORDANCES)
     for s in range(6):
         env.reset(seed=s)
@@ -102,6 +103,9 @@ def test_grasp_goals_are_the_graspable_affordances():
     with pytest.raises(ValueError, match="'wrap' .* not a OpenADGraspEnv goal"):
         env.reset(seed=0, options={"category": "Bottle", "goal": "wrap"})
     env.close()
+    default = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, goal_set="all")
+    assert {g.affordance for g in default.unwrapped.goals} == set(GRASP_AFFORDANCES) | {"wrap_grasp"}  # bodies too
+    default.close()
 
 
 def primitive_grasp(env, grasp_z: float, max_moves: int = 120):
@@ -124,7 +128,8 @@ def primitive_grasp(env, grasp_z: float, max_moves: int = 120):
 
 
 def test_grasp_primitive_closes_lifts_and_holds_in_one_step():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw_grasp",
+                   grasp_approach="top")
     assert env.action_space.shape == (5,)
     env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
     rewards, r, term, trunc, info = primitive_grasp(env, neck_height(env))
@@ -143,7 +148,8 @@ def test_ik_reaches_a_horizontal_tool_pose():
     from openad_gym.control.ik import side_quat
     from openad_gym.transforms import closing_axis, tool_yaw
 
-    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=256, control_mode="pd_ee_delta_pos_yaw",
+                   grasp_approach="top")
     env.reset(seed=0, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
     ctrl = env.unwrapped.controller
     target = np.array([0.6, 0.08, 0.06])  # a body's height, beside the robot's line

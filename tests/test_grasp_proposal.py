@@ -88,7 +88,7 @@ def follow(env, steps: int = 120, hover: float | None = None):
 
 
 def test_following_the_proposal_grasps_and_lifts():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True, grasp_approach="top")
     assert {"grasp_offset", "grasp_plan"} <= set(env.observation_space.spaces)
     obs, info = follow(env)
     assert obs in env.observation_space
@@ -97,7 +97,7 @@ def test_following_the_proposal_grasps_and_lifts():
 
 
 def test_a_failed_grasp_moves_the_next_proposal_away():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True, grasp_approach="top")
     base = env.unwrapped
     obs, info = follow(env, hover=0.06)  # over the proposal, but 6 cm too high: the gate ignores the trigger
     assert not info["is_success"] and info["grasp_attempts"] == 0 and not base._tried
@@ -140,7 +140,7 @@ def test_near_entry_is_the_gap_to_the_command_and_the_yaw_on_a_centimetre_scale(
 
 
 def test_proposal_near_follows_the_proposal_in_the_env():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", proposal_near=True)
+    env = gym.make("OpenADGrasp-v0", perception="oracle", proposal_near=True, grasp_approach="top")
     base = env.unwrapped
     assert "grasp_near" in env.observation_space.spaces
     obs, _ = env.reset(seed=0)
@@ -180,7 +180,9 @@ def test_under_auto_a_body_gets_a_horizontal_proposal_and_a_cap_a_top_down_one()
         turn = p.turn(base.scene.tcp_yaw(), mat)  # within a whole turn when horizontal, half a turn if not
         assert abs(obs["grasp_plan"][0] * (np.pi if p.side else np.pi / 2) - turn) < 1e-5
     assert sides == {"wrap_grasp": (True, 1.0), "openable": (False, 0.0)}
-    assert "grasp_side" not in gym.make("OpenADGrasp-v0", perception="oracle").observation_space.spaces
+    top = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="top")
+    assert "grasp_side" not in top.observation_space.spaces  # top-down alone: nothing to tell
+    top.close()
     env.close()
 
 
