@@ -195,7 +195,7 @@ SIDE_MIN_HEIGHT = 0.055
 (and the controller keeps the wrist off the table: the tool centre stalls at about 5.4 cm)."""
 SIDE_HEIGHT_STEP = 0.01
 """m between the heights a horizontal grasp is tried at, up the goal region."""
-SIDE_OFFSETS = (45.0, -45.0, 30.0, -30.0, 60.0, -60.0, 15.0, -15.0, 75.0, -75.0)
+SIDE_OFFSETS = (45.0, -45.0, 30.0, -30.0, 60.0, -60.0)
 """Degrees off the line from the robot base a horizontal grasp may come in at."""
 SIDE_ROOM = 0.01
 """m of the stroke a horizontal grasp prefers to keep spare (a body wider than its slice shows)."""
