@@ -9,7 +9,11 @@
 #   bash scripts/train_seeds.sh ENV ROUTE BUDGET [SEEDS...]
 #   bash scripts/train_seeds.sh OpenADGrasp-v0 ppo_scratch 3000000 0 1 2
 #
-# Extra train flags go in TRAIN_ARGS (e.g. TRAIN_ARGS='--env-kwargs {"reward_mode":"sparse"}').
+# Extra train flags go in TRAIN_ARGS (e.g. TRAIN_ARGS='--env-kwargs {"reward_mode":"sparse"}'). FROM
+# starts each seed from a policy folder instead of from scratch (a fine-tune; later stints resume
+# the seed's own checkpoints):
+#   FROM=assets/policies/OpenADGrasp-v0 TRAIN_ARGS='--freeze-normalization' \
+#       bash scripts/train_seeds.sh OpenADGrasp-v0 finetune 500000 0 1 2
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
@@ -31,6 +35,8 @@ one_seed() {
     local from=()
     if [ -d "$out/checkpoints" ] && ls "$out/checkpoints" | grep -q '^step_'; then
         from=(--resume "$out")
+    elif [ -n "${FROM:-}" ]; then
+        from=(--resume "$FROM")
     fi
     # shellcheck disable=SC2086
     .venv/bin/openad-gym train --env "$env_id" --seed "$seed" --timesteps "$budget" --out "$out" \
