@@ -34,13 +34,14 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     TOUCH_ID: {},
     # the grasp primitive (envs/config.py: GRASP_PRIMITIVE), the planned grasp in the obs (envs/grasp_proposal.py)
     # the controller's commanded target in the obs (command_obs: tcp_command) and the gap from it to the
-    # proposal on a centimetre scale (proposal_near: grasp_near)
+    # proposal on a centimetre scale (proposal_near: grasp_near); top-down or horizontal grasps, an
+    # action entry choosing (grasp_approach: auto), so bodies (wrap_grasp) are goals too
     GRASP_ID: {"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": True, "command_obs": True,
-               "proposal_near": True},
+               "proposal_near": True, "grasp_approach": "auto"},
 }
 """Per-id defaults that differ from ``EnvConfig``'s: what ``gymnasium.make(id)`` adds under the
-caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos")`` still
-gives the 4-entry action)."""
+caller's keywords (``gymnasium.make("OpenADGrasp-v0", control_mode="pd_ee_delta_pos",
+grasp_approach="top")`` gives the 4-entry top-down action)."""
 
 
 VECTOR_ENTRY_POINTS: dict[str, str] = {

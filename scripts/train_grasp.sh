@@ -17,16 +17,16 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 out=${1:-runs/grasp/bc}
 G=.venv/bin/openad-gym
-kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true, "proposal_near": true}'
+kw='{"grasp_proposal": true, "control_mode": "pd_ee_delta_pos_yaw_grasp", "command_obs": true, "proposal_near": true, "grasp_approach": "auto"}'
 collect() {  # SEED DATASET_ID
     $G demos collect --env OpenADGrasp-v0 --episodes 1200 --seed "$1" --env-kwargs "$kw" \
         --dataset-id "$2" --overwrite --no-progress
 }
-collect 10000 openad/grasp-nearw1200-v2 & first=$!
-collect 11200 openad/grasp-nearw1200-b-v2 & second=$!
+collect 10000 openad/grasp-nearw1200-v3 & first=$!
+collect 11200 openad/grasp-nearw1200-b-v3 & second=$!
 wait "$first"; wait "$second"
-collect 13600 openad/grasp-nearw1200-c-v2 & first=$!
-collect 14800 openad/grasp-nearw1200-d-v2 & second=$!
+collect 13600 openad/grasp-nearw1200-c-v3 & first=$!
+collect 14800 openad/grasp-nearw1200-d-v3 & second=$!
 wait "$first"; wait "$second"
-$G demos bc --dataset openad/grasp-nearw1200-v2 openad/grasp-nearw1200-b-v2 openad/grasp-nearw1200-c-v2 \
-    openad/grasp-nearw1200-d-v2 --out "$out" --steps 40000 --seed 0 --overwrite --no-progress
+$G demos bc --dataset openad/grasp-nearw1200-v3 openad/grasp-nearw1200-b-v3 openad/grasp-nearw1200-c-v3 \
+    openad/grasp-nearw1200-d-v3 --out "$out" --steps 40000 --seed 0 --overwrite --no-progress

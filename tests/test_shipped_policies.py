@@ -67,28 +67,33 @@ def test_the_card_one_liner_is_the_make_defaults(env_id):
     assert f'load_policy("default", gymnasium.make("{env_id}"))' in (folder / "card.md").read_text()
 
 
-def test_grasp_defaults_to_the_primitive_and_the_proposal_whichever_way_it_is_made():
+def test_grasp_defaults_to_the_primitive_the_proposal_and_body_grasps_whichever_way_it_is_made():
     from openad_gym.envs.config import GRASP_PRIMITIVE
     from openad_gym.envs.grasp import OpenADGraspEnv
 
     assert ENV_DEFAULTS == {TOUCH_ID: {}, GRASP_ID: {"control_mode": GRASP_PRIMITIVE, "grasp_proposal": True,
-                                                     "command_obs": True, "proposal_near": True}}
+                                                     "command_obs": True, "proposal_near": True,
+                                                     "grasp_approach": "auto"}}
     assert gym.spec(GRASP_ID).kwargs == ENV_DEFAULTS[GRASP_ID]
     made = gym.make(GRASP_ID, perception="oracle", num_points=128)
     direct = OpenADGraspEnv(perception="oracle", num_points=128)
     vec = gym.make_vec(GRASP_ID, num_envs=1, perception="oracle", num_points=128)
     assert made.unwrapped.cfg.control_mode == direct.cfg.control_mode == GRASP_PRIMITIVE
-    assert made.action_space.shape == direct.action_space.shape == vec.single_action_space.shape == (5,)
+    # dx, dy, dz, yaw rate, orientation (> 0 horizontal), trigger
+    assert made.action_space.shape == direct.action_space.shape == vec.single_action_space.shape == (6,)
     for space in (made.observation_space, direct.observation_space, vec.single_observation_space):
-        assert {"grasp_offset", "grasp_plan", "tcp_command"} <= set(space.spaces)
-    old = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos")
-    assert old.action_space.shape == (4,)  # the explicit keyword still wins
+        assert {"grasp_offset", "grasp_plan", "tcp_command", "grasp_side"} <= set(space.spaces)
+    for env in (made, direct):  # bodies are goals, however the env was made
+        assert "wrap_grasp" in env.unwrapped.task_affordances
+        assert "wrap_grasp" in {g.affordance for g in env.unwrapped.goals}
+    old = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos", grasp_approach="top")
+    assert old.action_space.shape == (4,)  # the explicit keywords still win
     for env in (made, direct, vec, old):
         env.close()
 
 
 def test_a_mismatched_env_is_refused_naming_the_keyword_and_both_values():
-    env = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos")
+    env = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos", grasp_approach="top")
     with pytest.raises(ValueError, match=r"trained with control_mode='pd_ee_delta_pos_yaw_grasp' \(its policy\.json\), "
                                          r"but this OpenADGrasp-v0 has control_mode='pd_ee_delta_pos'"):
         load_policy("default", env)
@@ -103,8 +108,10 @@ def test_a_mismatched_env_is_refused_naming_the_keyword_and_both_values():
 def test_a_policy_for_another_action_is_refused_even_under_force():
     from openad_gym.agents.policies import make_policy
 
-    env = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos")
-    with pytest.raises(ValueError, match=r"acts with shape \(5,\), but this env takes actions of shape \(4,\)"):
+    # the same observation entries, one action entry fewer (no orientation entry: horizontal only)
+    env = gym.make(GRASP_ID, perception="oracle", num_points=128, control_mode="pd_ee_delta_pos_yaw_grasp",
+                   grasp_approach="side")
+    with pytest.raises(ValueError, match=r"acts with shape \(6,\), but this env takes actions of shape \(5,\)"):
         make_policy("default", env, GRASP_ID, force=True)  # no policy.json keyword check: the spaces still
     env.close()
 

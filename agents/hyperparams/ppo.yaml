@@ -38,7 +38,8 @@ OpenADTouch-v0:
 # yaw, and when to grasp; closing, lifting and holding are scripted. The observation carries the
 # grasp planned on the perceived cloud (grasp_proposal, envs/grasp_proposal.py) and the
 # controller's commanded target (command_obs: the action moves it, envs/control.py) and the gap
-# from that target to the proposal on a centimetre scale (proposal_near). The shipped
+# from that target to the proposal on a centimetre scale (proposal_near). An action entry turns
+# the tool top-down or horizontal (grasp_approach: auto), so bodies (wrap_grasp) are goals. The shipped
 # policy is behaviour-cloned from the scripted planner (scripts/train_grasp.sh); these settings
 # are its policy's and what a PPO fine-tune (train --resume) or a run from scratch uses.
 OpenADGrasp-v0:
@@ -47,7 +48,7 @@ OpenADGrasp-v0:
   n_timesteps: 3000000
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_kwargs: {obs_mode: state, reward_mode: dense, control_mode: pd_ee_delta_pos_yaw_grasp, grasp_proposal: true,
-               command_obs: true, proposal_near: true}
+               command_obs: true, proposal_near: true, grasp_approach: auto}
   env_wrapper: openad_gym.agents.wrappers.RecoverEnvErrors
   callback:
     - openad_gym.agents.zoo.OpenADRunCallback: {eval_freq: 100000, eval_episodes: 50, checkpoint_freq: 50000}
