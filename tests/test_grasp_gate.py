@@ -49,7 +49,7 @@ def test_gate_refuses_bad_settings_by_name(bad, match):
 
 
 def bottle_env():
-    env = gym.make("OpenADGrasp-v0", perception="oracle")
+    env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="top")  # a top-down tool over the cap
     env.reset(seed=3, options={"category": "Bottle", "goal": "grab", "object_pose": (0.6, 0.0, 0.0)})
     return env
 
