@@ -42,11 +42,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hyperparams", type=Path, default=None,
                    help="RL Zoo hyperparameter file, or a folder of <algo>.yaml ones (default: the shipped ones)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    p.add_argument("--pregrasp-starts", type=float, default=0.0, metavar="SHARE",
-                   help="Grasp curriculum: share of training episodes that start over the proposed grasp "
-                        "(agents/curriculum.py; default 0)")
-    p.add_argument("--pregrasp-until", type=int, default=0, metavar="STEPS",
-                   help="env step at which that share has fallen linearly to 0")
     p.add_argument("--freeze-normalization", action="store_true",
                    help="with --resume: keep the checkpoint's observation and reward normalisation statistics "
                         "fixed (fine-tuning a behaviour-cloned policy)")
@@ -116,8 +111,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     if args.backend == "rllib":
-        if args.pregrasp_starts:
-            raise ValueError("--pregrasp-starts is run by the sb3 backend only (an SB3 callback and env wrapper)")
         from openad_gym.agents.rllib_train import train_from_args
 
         return train_from_args(args)
@@ -131,7 +124,7 @@ def _train(args: argparse.Namespace) -> int:
         out=args.out, resume=args.resume, env_kwargs=args.env_kwargs, vec_env=args.vec_env, scene_pool=args.scene_pool,
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
-        progress_bar=not args.no_progress, pregrasp_starts=args.pregrasp_starts, pregrasp_until=args.pregrasp_until,
+        progress_bar=not args.no_progress,
         freeze_normalization=args.freeze_normalization,
         finetune=FineTuneConfig(critic_warmup=args.critic_warmup, anchor=args.anchor, anchor_coef=args.anchor_coef,
                                 learning_rate=args.learning_rate),

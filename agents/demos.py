@@ -23,14 +23,7 @@ reset seed whenever the two plans draw the same goal and category there (59 of t
 word episodes from seed 1000 were, for a 1,200-episode dataset from seed 0).
 
 The recorded actions are the scripted planner's (:class:`~openad_gym.agents.scripted.ScriptedPolicy`,
-which reads the observation's cloud), or with ``teacher="ground-truth"`` on Touch those of the
-privileged toucher (:mod:`openad_gym.agents.privileged`, which reads the true region: the student
-cloned from it sees only the observation).
-
-Only successful episodes are kept unless ``keep_all``, or unless an ``executor`` acts (DAgger:
-a learned policy's actions are executed and the planner's action for each of its states is
-recorded; every episode is kept, since the learner's failures are the states it needs labels
-for). The dataset is written to a hidden temporary folder beside its final place and moved there
+which reads the observation's cloud). Only successful episodes are kept unless ``keep_all``. The dataset is written to a hidden temporary folder beside its final place and moved there
 at the end: an interrupted or failed collection leaves no dataset (and an existing one, with
 ``overwrite``, is left as it was). Nothing here opens a network connection (no Minari remote).
 
@@ -57,8 +50,6 @@ from openad_gym.agents.envs import OPENAD_ENV_IDS, check_env_kwargs, make_env
 from openad_gym.agents.evaluate import (PERCEPTIONS, env_categories, env_task_affordances, env_unreachable, load_goals,
                                         plan_episodes)
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
-from openad_gym.agents.policies import BASELINE_SPECS
-from openad_gym.agents.privileged import GROUND_TRUTH
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.atomic import atomic_dir, write_json
 from openad_gym.envs.sampler import plan_options
@@ -69,13 +60,7 @@ DATA_FORMATS = ("arrow", "parquet", "hdf5")
 """Minari's storage formats: Arrow IPC (the default here), Parquet (smaller), HDF5 (needs h5py)."""
 DEMO_SEED = 10_000
 """Default first reset seed of a collection: above every evaluation seed range used here."""
-TEACHERS = ("scripted", GROUND_TRUTH)
-"""``--teacher``: the scripted planner on the perceived cloud, or (Touch) the privileged toucher."""
-
-ALGORITHM_NAMES = {
-    "scripted": "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)",
-    GROUND_TRUTH: "openad-gym ground-truth toucher (openad_gym.agents.privileged.GroundTruthTouchPolicy)",
-}
+ALGORITHM_NAME = "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)"
 
 
 def require_minari() -> Any:
@@ -145,9 +130,6 @@ class CollectSettings:
     root: Path | None = None       # default: $MINARI_DATASETS_PATH or runs/minari
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     keep_all: bool = False         # keep failed episodes too (their metadata says success=False)
-    action_noise: float = 0.0      # std of the noise on the executed motion (recorded: the planner's action)
-    executor: str | None = None    # a policy folder (or "default") whose actions are executed (DAgger)
-    teacher: str = "scripted"      # whose actions are recorded: the planner, or Touch's ground-truth toucher
     overwrite: bool = False
     data_format: str = "arrow"
     progress_bar: bool = True
@@ -163,22 +145,6 @@ class CollectSettings:
                              f"demos are collected on {', '.join(OPENAD_ENV_IDS)}")
         check_int(self.episodes, "episodes (--episodes)")
         check_int(self.seed, "seed (--seed)", low=0)
-        if not isinstance(self.action_noise, (int, float)) or not 0.0 <= self.action_noise <= 1.0:
-            raise ValueError(f"action_noise (--action-noise) must be a number in [0, 1] (action units), "
-                             f"got {self.action_noise!r}")
-        if self.executor is not None:
-            if not isinstance(self.executor, (str, Path)) or str(self.executor) in (*BASELINE_SPECS, ""):
-                raise ValueError(f"executor (--executor) must be a trained policy folder or default, "
-                                 f"got {self.executor!r}")
-            if self.action_noise:
-                raise ValueError(f"--executor {self.executor} executes the learner's own actions; "
-                                 f"--action-noise {self.action_noise} would perturb the planner's, which are "
-                                 f"not executed: give one of the two")
-        if self.teacher not in TEACHERS:
-            raise ValueError(f"unknown teacher {self.teacher!r} (--teacher); use one of {', '.join(TEACHERS)}")
-        if self.teacher == GROUND_TRUTH and "touch" not in self.env_id.lower():
-            raise ValueError(f"--teacher {GROUND_TRUTH} touches the true region: it is OpenADTouch-v0's teacher, "
-                             f"not {self.env_id}'s (use --teacher scripted there)")
         if self.perception not in PERCEPTIONS:
             raise ValueError(f"unknown perception {self.perception!r} (--perception); use one of "
                              f"{', '.join(PERCEPTIONS)}")
@@ -238,44 +204,15 @@ def _stack(items: list[Any]) -> Any:
     return np.stack([np.asarray(o) for o in items])
 
 
-def perturb(action: np.ndarray, noise: float, rng: np.random.Generator) -> np.ndarray:
-    """``action`` with Gaussian noise (std ``noise``, in action units) on its motion entries: the
-    tool-centre move and the yaw rate when there is one (not the gripper, which is last, nor the
-    ``grasp_approach="auto"`` orientation entry before it); clipped to the action box [-1, 1]."""
-    out = np.array(action, dtype=np.float32, copy=True)
-    n = min(4, out.shape[-1] - 1)
-    out[:n] = np.clip(out[:n] + rng.normal(0.0, noise, n), -1.0, 1.0)
-    return out
-
-
-def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any],
-                   action_noise: float = 0.0, executor: Any = None) -> _Episode:
-    """Reset ``env`` with ``seed`` / ``options`` and run ``policy`` to the episode's end.
-
-    With ``action_noise`` > 0 the env executes a perturbed action (:func:`perturb`, noise drawn
-    from ``seed``) while the policy's own action is what is recorded, so the demonstrations show
-    how the planner corrects a drift (DART, Laskey et al. 2017). With an ``executor`` (a policy
-    of the evaluator's protocol, e.g. a clone) the env executes the executor's action and the
-    policy's action for the same observation is recorded: the expert labels the learner's own
-    states (DAgger, Ross et al. 2011). Either way a policy with ``follow`` is told what was
-    executed instead of its action (:meth:`ScriptedPolicy.follow`).
-    """
+def record_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any]) -> _Episode:
+    """Reset ``env`` with ``seed`` / ``options`` and run ``policy`` to the episode's end."""
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(env, obs, info)
-    if executor is not None:
-        executor.reset(env, obs, info)
-    rng = np.random.default_rng(seed)
     observations, actions, rewards, terms, truncs = [obs], [], [], [], []
     successes = [bool(info.get("is_success", False))]
     while True:
         action = np.asarray(policy.act(obs))
-        if executor is not None:
-            executed = np.asarray(executor.act(obs), dtype=np.float32)
-        else:
-            executed = perturb(action, action_noise, rng) if action_noise > 0 else action
-        obs, reward, terminated, truncated, info = env.step(executed)
-        if (executor is not None or action_noise > 0) and hasattr(policy, "follow"):
-            policy.follow(executed, action, info)
+        obs, reward, terminated, truncated, info = env.step(action)
         observations.append(obs)
         actions.append(action)
         rewards.append(float(reward))
@@ -362,11 +299,8 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
         try:
             from openad_gym.agents.policies import make_policy
 
-            policy = policy_factory(env) if policy_factory is not None else make_policy(s.teacher, env, s.env_id, s.seed)
-            executor = None
-            if s.executor is not None:  # DAgger: the learner acts, the planner labels (every episode kept)
-                executor = make_policy(str(s.executor), env, s.env_id, s.seed)
-            keep_all = s.keep_all or executor is not None
+            policy = policy_factory(env) if policy_factory is not None else make_policy("scripted", env, s.env_id, s.seed)
+            keep_all = s.keep_all
             plans = plan_episodes(goals, env_categories(env), s.episodes, s.seed, env_task_affordances(env),
                                   env_unreachable(env))
             with atomic_dir(final) as tmp:
@@ -375,23 +309,18 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                     env_spec=base.spec, data_format=s.data_format, jpeg_encoding=False)
                 storage.update_metadata({
                     "dataset_id": dataset_id, "minari_version": minari.__version__,
-                    "algorithm_name": ALGORITHM_NAMES[s.teacher], "author": {"openad-gym"},
-                    "description": (f"{'All' if keep_all else 'Successful'} episodes of the "
-                                    f"{'ground-truth teacher' if s.teacher == GROUND_TRUTH else 'scripted planner'} "
+                    "algorithm_name": ALGORITHM_NAME, "author": {"openad-gym"},
+                    "description": (f"{'All' if keep_all else 'Successful'} episodes of the scripted planner "
                                     f"({getattr(policy, 'name', 'policy')}) on {s.env_id} with {s.perception} "
-                                    f"perception, goals {s.goals!r}, episodes planned from seed {s.seed}"
-                                    + (f", executed actions perturbed by noise of std {s.action_noise}"
-                                       if s.action_noise else "")
-                                    + (f", the actions executed by the policy {s.executor} and the planner's "
-                                       f"action for each of its states recorded (DAgger)" if executor else "")
-                                    + " (openad-gym demos collect)"),
+                                    f"perception, goals {s.goals!r}, episodes planned from seed {s.seed} "
+                                    f"(openad-gym demos collect)"),
                     "requirements": _requirements(),
                 })
                 bar = tqdm(plans, desc=f"demos {s.env_id} / {s.perception}", disable=not s.progress_bar)
                 for plan in bar:
                     options = plan_options(plan)
                     errors_before = env.errors
-                    ep = record_episode(env, policy, plan.seed, options, s.action_noise, executor)
+                    ep = record_episode(env, policy, plan.seed, options)
                     tried += 1
                     success = bool(ep.successes.any())
                     successes += success
@@ -415,8 +344,7 @@ def collect(s: CollectSettings, policy_factory: Callable[[gym.Env], Any] | None 
                                      f"nothing written (collect more --episodes, or keep failures with --all)")
                 storage.update_metadata({"openad_gym": {
                     "env_id": s.env_id, "env_kwargs": kwargs, "perception": s.perception, "goals": s.goals,
-                    "seed": s.seed, "action_noise": s.action_noise, "teacher": getattr(policy, "name", s.teacher),
-                    "executor": str(s.executor) if s.executor is not None else None,
+                    "seed": s.seed, "teacher": getattr(policy, "name", "scripted"),
                     "episodes_tried": tried, "episodes_kept": kept, "successes": successes,
                     "success_rate": successes / tried, "keep_all": keep_all,
                     "wall_s": time.time() - start,
@@ -573,15 +501,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--root", type=Path, default=None,
                    help=f"folder of datasets (default $MINARI_DATASETS_PATH, else {DEFAULT_ROOT})")
     c.add_argument("--all", action="store_true", help="keep failed episodes too (metadata success=False)")
-    c.add_argument("--action-noise", type=float, default=0.0,
-                   help="std (action units) of noise on the executed motion; the planner's own action is "
-                        "recorded (DART); default 0")
-    c.add_argument("--executor", default=None,
-                   help="policy folder (or default) whose actions the env executes while the planner's action "
-                        "for each state is recorded (DAgger); every episode is kept")
-    c.add_argument("--teacher", default="scripted", choices=TEACHERS,
-                   help="whose actions are recorded: scripted (the planner on the perceived cloud, default) or "
-                        "ground-truth (Touch: the privileged toucher, which reads the true region)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     c.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
     c.add_argument("--data-format", default="arrow", choices=DATA_FORMATS)
@@ -602,7 +521,7 @@ def _collect(args: argparse.Namespace) -> int:
     result = collect(CollectSettings(
         env_id=args.env, episodes=args.episodes, goals=args.goals, seed=args.seed, perception=args.perception,
         dataset_id=args.dataset_id, root=args.root, env_kwargs=args.env_kwargs, keep_all=args.all,
-        action_noise=args.action_noise, executor=args.executor, teacher=args.teacher, overwrite=args.overwrite,
+        overwrite=args.overwrite,
         data_format=args.data_format, progress_bar=not args.no_progress,
     ))
     if result.interrupted:

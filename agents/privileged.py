@@ -1,9 +1,7 @@
 """Privileged teachers: policies that read the simulator's ground truth instead of the observation.
 
 They are not agents (a robot has no ground truth): they are the ceiling a learned policy is
-measured against, and the teacher a student is cloned from (``openad-gym demos collect --teacher
-ground-truth``): the student sees only the observation, detector masks included, and learns to
-act as the teacher did on it (privileged imitation, as in "Learning by Cheating", Chen et al. 2019).
+measured against (``openad-gym evaluate --policy ground-truth``).
 
 - :class:`GroundTruthTouchPolicy`: OpenADTouch-v0's ground-truth toucher
   (:class:`~openad_gym.envs.scripted.ScriptedToucher`: a fingertip to a point deep in the true
@@ -18,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 GROUND_TRUTH = "ground-truth"
-"""The ``--policy`` / ``--teacher`` name of the privileged teacher."""
+"""The ``--policy`` name of the privileged toucher."""
 
 
 class GroundTruthTouchPolicy:

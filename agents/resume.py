@@ -103,13 +103,19 @@ def load(folder: Path) -> TrainingState | None:
     return state
 
 
+RETIRED_RECIPE = {"pregrasp_starts": 0.0}
+"""Recipe entries of options since removed, at the value that trained on the envs a run makes now
+(the Grasp start curriculum, removed after commit 60b4da3: a share of 0 was no curriculum)."""
+
+
 def mismatch(state: TrainingState, recipe: dict[str, Any]) -> str | None:
     """Why ``state``'s envs are not the envs a run of ``recipe`` would train on (None: they are).
     A resume with other env keywords, env count or scene pool trains on new envs."""
-    changed = [k for k in sorted(set(state.recipe) | set(recipe)) if state.recipe.get(k) != recipe.get(k)]
+    old = {k: v for k, v in state.recipe.items() if k not in RETIRED_RECIPE or RETIRED_RECIPE[k] != v}
+    changed = [k for k in sorted(set(old) | set(recipe)) if old.get(k) != recipe.get(k)]
     if not changed:
         return None
-    return ", ".join(f"{k} {state.recipe.get(k)!r} -> {recipe.get(k)!r}" for k in changed)
+    return ", ".join(f"{k} {old.get(k)!r} -> {recipe.get(k)!r}" for k in changed)
 
 
 def restore(model: Any, state: TrainingState) -> None:

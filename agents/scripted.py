@@ -425,32 +425,6 @@ class ScriptedPolicy:
         x = scene.data.site_xmat[scene.tcp_site_id].reshape(3, 3)[:, 0]
         return bool(abs(x[2]) > 0.9)
 
-    def sync_command(self) -> None:
-        """Mirror the env's commanded target again (after an action other than ours was executed,
-        e.g. a perturbed one while collecting demonstrations)."""
-        control = getattr(self._env.unwrapped, "control", None) if self._env is not None else None
-        if control is not None:
-            self._command = np.asarray(control.target, dtype=float) - table_centre(self._env)
-
-    def follow(self, executed: np.ndarray, label: np.ndarray, info: dict[str, Any]) -> None:
-        """Keep up after the env executed ``executed`` in place of this policy's ``label``
-        (DART noise, or DAgger's learner acting while this policy labels its states).
-
-        The commanded target is read back from the env. Under the grasp primitive a grasp the
-        executed action triggered, and this policy did not, is taken as tried (``info`` says the
-        episode went on, so it failed): the next step plans away from it, as after a failure of
-        its own. A grasp this policy asked for and the executed action did not trigger is asked
-        for again once the tool is back at the grasp (the descent's check).
-        """
-        self.sync_command()
-        if not (self.primitive and self.task == "grasp"):
-            return
-        triggered, wanted = bool(executed[-1] > 0), bool(label[-1] > 0)
-        if triggered and not wanted and int(info.get("grasp_attempts", 0)) >= self._attempts:
-            self.phase, self.steps_in_phase = "close", 1  # the next act takes it as a failed grasp
-        elif wanted and not triggered:
-            self._advance("descend")
-
     # Action -------------------------------------------------------------------------------------
     def _action(self, goal: np.ndarray, tcp: np.ndarray, grip: float, obs: dict[str, np.ndarray]) -> np.ndarray:
         """World displacement, then the yaw rate (``pd_ee_delta_pos_yaw``), the gripper last.

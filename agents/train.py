@@ -37,7 +37,6 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from openad_gym.agents.callbacks import AtomicCheckpointCallback, SuccessEvalCallback, checkpoint_dirs
-from openad_gym.agents.curriculum import PregraspCurriculum, PregraspStarts, check_share, pregrasp_share
 from openad_gym.agents.curves import CURVES_FILE, CurveCallback, CurveSettings
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
@@ -48,7 +47,6 @@ from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
 from openad_gym.atomic import write_json
-from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.scene_pool import ScenePool, ScenePoolConfig
 
 MAX_SEED = 2**31 - 1
@@ -75,26 +73,18 @@ class TrainSettings:
     torch_threads: int = 1
     progress_bar: bool = True
     verbose: int = 0
-    pregrasp_starts: float = 0.0  # Grasp curriculum: share of episodes starting over the proposal (agents/curriculum.py)
-    pregrasp_until: int = 0       # ... falling linearly to 0 at this env step
     freeze_normalization: bool = False  # keep a resumed checkpoint's VecNormalize statistics fixed (fine-tuning)
     curve: CurveSettings | None = None  # a learning curve (curves.csv); the CLI's default: every 100k steps
     finetune: FineTuneConfig = field(default_factory=FineTuneConfig)  # levers for fine-tuning a clone (--resume)
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
-        check_share(self.pregrasp_starts, "pregrasp_starts (--pregrasp-starts)")
         if self.freeze_normalization and self.resume is None:
             raise ValueError("--freeze-normalization keeps the statistics of the checkpoint a run resumes from; "
                              "pass --resume")
         if self.finetune.active and self.resume is None:
             raise ValueError("--critic-warmup, --anchor and --learning-rate fine-tune the policy a run resumes "
                              "from; pass --resume")
-        if self.pregrasp_starts > 0.0:
-            if self.env_id != GRASP_ID:
-                raise ValueError(f"--pregrasp-starts is a curriculum for {GRASP_ID} (it starts episodes over "
-                                 f"the proposed grasp), not {self.env_id}")
-            check_int(self.pregrasp_until, "pregrasp_until (--pregrasp-until)")
         for name, flag in (("timesteps", "--timesteps"), ("n_envs", "--n-envs"), ("eval_freq", "--eval-freq"),
                            ("eval_episodes", "--eval-episodes"), ("checkpoint_freq", "--checkpoint-freq")):
             value = getattr(self, name)
@@ -157,10 +147,8 @@ def resolve_config(s: TrainSettings) -> AlgoConfig:
     return cfg.check()
 
 
-def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool,
-                  pregrasp_share: float | None = None) -> VecEnv:
-    """Monitor-wrapped envs in a Dummy/SubprocVecEnv, under VecNormalize when configured
-    (``pregrasp_share``: each env also under :class:`PregraspStarts` with that share)."""
+def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> VecEnv:
+    """Monitor-wrapped envs in a Dummy/SubprocVecEnv, under VecNormalize when configured."""
     vec_cls = SubprocVecEnv if (cfg.vec_env == "subproc" and n_envs > 1) else DummyVecEnv
     # RecoverEnvErrors sits *inside* Monitor, so an episode it cuts short is still an episode to
     # Monitor (and to SB3's evaluation, which counts episodes by Monitor's records). The scene pool
@@ -169,8 +157,6 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool,
         _RecoveringEnv(cfg.env_id, cfg.scene_pool if training else None), n_envs=n_envs, seed=seed,
         vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
         monitor_kwargs={"info_keywords": ("is_success",)},
-        wrapper_class=PregraspStarts if pregrasp_share is not None else None,
-        wrapper_kwargs={"share": pregrasp_share} if pregrasp_share is not None else None,
     )
     if cfg.normalize:
         norm = dict(cfg.normalize)
@@ -251,11 +237,9 @@ def train(s: TrainSettings) -> TrainResult:
     venv: VecEnv | None = None
     try:
         eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
-        curriculum = s.pregrasp_starts > 0.0
         recipe = {"env_id": s.env_id, "env_kwargs": cfg.env_kwargs, "n_envs": cfg.n_envs,
-                  "scene_pool": cfg.scene_pool, "pregrasp_starts": s.pregrasp_starts}
-        venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True,
-                             pregrasp_share=s.pregrasp_starts if curriculum else None)
+                  "scene_pool": cfg.scene_pool}
+        venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
         if resume_from is not None:
             if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
                 stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
@@ -276,9 +260,6 @@ def train(s: TrainSettings) -> TrainResult:
                     print(f"resuming {resume_from} from its weights alone (the envs start over): {why}",
                           file=sys.stderr)
                 model.set_random_seed(s.seed + model.num_timesteps)
-            if curriculum:  # the first resets come before the curriculum's first rollout
-                venv.env_method("set_pregrasp_share",
-                                pregrasp_share(int(model.num_timesteps), s.pregrasp_starts, s.pregrasp_until))
         else:
             kwargs = cfg.sb3_kwargs()
             kwargs["policy_kwargs"] = default_policy_kwargs(venv.observation_space, kwargs.get("policy_kwargs"))
@@ -319,8 +300,6 @@ def train(s: TrainSettings) -> TrainResult:
                 # remaining, i.e. up to the budget, exactly as an uninterrupted run does.
                 # the fine-tuning levers act at a rollout's start before the checkpoint there is taken
                 callbacks = s.finetune.callbacks() + [checkpoint, evaluator] + ([curve] if curve is not None else [])
-                if curriculum:
-                    callbacks.append(PregraspCurriculum(s.pregrasp_starts, s.pregrasp_until))
                 model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                             reset_num_timesteps=resume_from is None, tb_log_name="run",
                             progress_bar=s.progress_bar)

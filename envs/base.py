@@ -51,13 +51,8 @@ from openad_gym.envs.observations import (
     RegionSummary,
     command_entry,
     command_space,
-    tip_object_entry,
-    tip_object_space,
-    tip_region_entry,
-    tip_region_space,
 )
 from openad_gym.envs.registration import ENV_DEFAULTS
-from openad_gym.envs.rewards import REWARD_MODES
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
 from openad_gym.envs.scene import Scene, SceneConfig
@@ -158,7 +153,6 @@ class OpenADBaseEnv(gymnasium.Env):
     """(category, affordance) pairs this task never draws (envs/goals.py)."""
     has_grasp_primitive = False
     """Whether the task offers ``control_mode="pd_ee_delta_pos_yaw_grasp"`` (Grasp does)."""
-    reward_modes: tuple[str, ...] = REWARD_MODES
     """The ``reward_mode`` values this task defines."""
     config_class = EnvConfig
     """The dataclass of this env's ``gymnasium.make`` keywords (read by ``agents/envs.py``)."""
@@ -190,13 +184,6 @@ class OpenADBaseEnv(gymnasium.Env):
         self.observation_space = self.observer.space
         if cfg.command_obs:
             self.observation_space = spaces.Dict({**self.observation_space.spaces, **command_space()})
-        if cfg.tip_region:
-            self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_region_space()})
-        if cfg.tip_object:
-            self.observation_space = spaces.Dict({**self.observation_space.spaces, **tip_object_space()})
-        if cfg.reward_mode not in self.reward_modes:
-            raise ValueError(f"reward_mode {cfg.reward_mode!r} is not defined for {type(self).__name__}; "
-                             f"use one of {self.reward_modes}")
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
@@ -497,13 +484,6 @@ class OpenADBaseEnv(gymnasium.Env):
                                     self.view, self.region, self.np_random)
         if self.cfg.command_obs:
             obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
-        if self.cfg.tip_region or self.cfg.tip_object:
-            tips, tcp_mat = self.scene.fingertips(), self.scene.tcp_mat
-            if self.cfg.tip_region:
-                obs.update(tip_region_entry(self.region, tips, obj_pos, obj_mat, tcp_mat))
-            if self.cfg.tip_object:
-                outside = self.view.points[~self.view.in_region]
-                obs.update(tip_object_entry(outside, tips, obj_pos, obj_mat, tcp_mat))
         return obs
 
     def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:

@@ -65,7 +65,7 @@ class EnvConfig:
     obs_mode: str = "state"  # "state" | "depth" | "pointcloud"
     control_mode: str = "pd_ee_delta_pos"  # or "pd_ee_delta_pos_yaw" (+ yaw rate), "pd_ee_delta_pos_yaw_grasp"
     # (Grasp's default: envs/registration.py ENV_DEFAULTS puts each task's own defaults over these)
-    reward_mode: str = "dense"  # "dense" | "sparse" | "approach" (Touch; envs/rewards.py)
+    reward_mode: str = "dense"  # "dense" | "sparse" (envs/rewards.py)
     perception: str = "detector"  # "detector" (shipped checkpoint) | "oracle" (ground-truth labels)
     detector: Any = None  # a loaded AffordanceDetector (overrides ``checkpoint``)
     checkpoint: str = "default"  # path of a detector checkpoint, or the shipped "default"
@@ -92,8 +92,6 @@ class EnvConfig:
     grasp_approach: str = "top"  # "top" | "side" | "auto" (see GRASP_APPROACHES; yaw control modes only)
     grasp_proposal: bool = False  # Grasp: add the planned grasp on the perceived cloud to the obs (envs/grasp_proposal.py)
     command_obs: bool = False  # add the controller's commanded tool-centre target to the obs ("tcp_command")
-    tip_region: bool = False  # add each fingertip's offset to the nearest predicted region point to the obs ("tip_region")
-    tip_object: bool = False  # add each fingertip's offset to the nearest perceived object point outside the region ("tip_object")
     proposal_near: bool = False  # Grasp, with grasp_proposal: add "grasp_near", its offset and yaw on a fine scale
     ik_iterations: int = 1  # mink iterations a step (2 tracks no better at 20 Hz and costs 15% more)
     reachable_goals: bool = True  # redraw a drawn episode whose goal region no finger can reach or the camera cannot see
@@ -118,7 +116,7 @@ class EnvConfig:
         if not isinstance(self.checkpoint, (str, os.PathLike)):
             raise ValueError(f"checkpoint must be a path or 'default', got {self.checkpoint!r}")
         for name in ("goal_embedding", "terminate_on_success", "render_mask", "reachable_goals", "depth_noise",
-                     "grasp_proposal", "command_obs", "tip_region", "tip_object", "proposal_near"):
+                     "grasp_proposal", "command_obs", "proposal_near"):
             if not isinstance(getattr(self, name), (bool, numbers.Integral)) or getattr(self, name) not in (0, 1):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             setattr(self, name, bool(getattr(self, name)))

@@ -27,8 +27,7 @@ episode runs on to its time limit, so failing never ends an episode early. Rewar
 the tool-centre distance to the region each step, +10 on success.
 
 ``grasp_proposal=True`` (also a default here) adds the grasp planned on the perceived cloud to the
-observation (envs/grasp_proposal.py), planned again after a failed grasp away from it; the reset
-option ``start="pregrasp"`` starts the open tool over it (a training curriculum).
+observation (envs/grasp_proposal.py), planned again after a failed grasp away from it.
 """
 
 from __future__ import annotations
@@ -44,7 +43,7 @@ from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.goals import GRASP_UNREACHABLE
 from openad_gym.envs.grasp_gate import TriggerGate
 from openad_gym.envs.grasp_proposal import (GraspProposal, near_entry, near_space, proposal_space, propose_grasp,
-                                           side_space, yaw_of)
+                                           side_space)
 from openad_gym.envs.registration import GRASP_ID
 from openad_gym.envs.rewards import GraspTerms, grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
@@ -68,11 +67,6 @@ PRIMITIVE_SQUEEZE = 0.02  # m the held opening is commanded inside the width the
 # let a bottle's neck slip out of the pads in tests/test_grasp.py)
 
 
-START_MODES = ("home", "pregrasp")
-"""Reset option ``start``: the tool at its home pose (default) or ``PREGRASP_HEIGHT`` over the
-proposed grasp, turned to its yaw, gripper open (a training curriculum, agents/curriculum.py)."""
-PREGRASP_HEIGHT = 0.05  # m the tool centre starts above the proposed grasp with start="pregrasp"
-
 GRASP_AFFORDANCES: tuple[str, ...] = ("grasp", "lift", "openable", "pourable")
 """What a Grasp goal may name: the regions a top-down two-pad pinch can close on and lift by."""
 
@@ -92,12 +86,10 @@ class OpenADGraspEnv(OpenADBaseEnv):
     task_affordances = GRASP_AFFORDANCES
     unreachable = GRASP_UNREACHABLE
     has_grasp_primitive = True
-    reward_modes = ("dense", "sparse")
 
     def __init__(self, render_mode: str | None = None, **kwargs) -> None:
         super().__init__(render_mode=render_mode, **kwargs)
         self.proposal: GraspProposal | None = None  # planned on the current view when first observed
-        self._start = "home"  # the reset option of the episode being reset
         self._tried: list[np.ndarray] = []  # world tool-centre positions of this episode's failed grasps
         self._first_plans = LRUCache(FIRST_PLANS)  # id(view) -> (view, planning inputs, its first proposal)
         if self.cfg.proposal_near and not self.cfg.grasp_proposal:
@@ -128,45 +120,6 @@ class OpenADGraspEnv(OpenADBaseEnv):
         self._attempts = 0
         self._tried = []
         self.proposal = None
-
-    def begin_reset(self, *, seed: int | None = None, options: dict | None = None):
-        start = "home"
-        if isinstance(options, dict) and "start" in options:
-            options = dict(options)
-            start = options.pop("start")
-            if start not in START_MODES:
-                raise ValueError(f"reset option start must be one of {START_MODES}, got {start!r}")
-        pending = super().begin_reset(seed=seed, options=options)
-        self._start = start
-        return pending
-
-    def finish_reset(self, pending, probs: np.ndarray | None = None):
-        obs, info = super().finish_reset(pending, probs)
-        if self._start != "home":
-            obs, info = self._start_over_proposal(obs, info)
-        return obs, info
-
-    def _start_over_proposal(self, obs: dict, info: dict) -> tuple[dict, dict]:
-        """Put the open tool ``PREGRASP_HEIGHT`` over the proposed grasp at its yaw (static IK);
-        where IK finds no such pose, or the proposal is horizontal, the episode starts at home
-        (``info["start"]`` says which)."""
-        scene = self.scene
-        obj_pos, obj_mat = scene.object_frame()
-        p = self._current_proposal(obj_pos, obj_mat)
-        if p.side:
-            return obs, {**info, "start": "home"}
-        above = obj_pos + obj_mat @ p.centre + np.array([0.0, 0.0, PREGRASP_HEIGHT])
-        result = self.controller.solve(above, yaw=yaw_of(obj_mat) + p.yaw, q0=scene.arm_q, max_iterations=200)
-        if not result.converged:
-            return obs, {**info, "start": "home"}
-        scene.reset_robot(result.q, opening=MAX_OPENING)
-        self.control.reset(scene)
-        scene.step()  # let contacts settle one control period with the arm holding
-        self.failures.reset(scene)
-        contacts = self._read_contacts()
-        obs = self._observation(contacts)
-        self._last_obs = obs
-        return obs, {**self._info(contacts, success=False, failure=None), "start": "pregrasp"}
 
     def _current_proposal(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> GraspProposal:
         """The proposal on the current view (planned now if the view or the tried grasps changed)."""

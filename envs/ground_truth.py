@@ -76,16 +76,6 @@ class GroundTruthRegion:
         d = self.points[:, None, :] - points_obj
         return float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).min()))
 
-    def approach_distance(self, points_obj: np.ndarray, among: np.ndarray | None = None) -> float:
-        """Smallest approach distance (m) from some object-frame points (K, 3) to the region points
-        ``among`` (indices; all when None or empty): ``|v| + max(0, -v . n)``, ``v`` from a region
-        point to the query point, ``n`` its outward normal (a query point behind a point's tangent
-        plane pays that depth again; envs/rewards.py)."""
-        idx = np.arange(len(self.points)) if among is None or len(among) == 0 else np.asarray(among)
-        v = np.asarray(points_obj, dtype=float)[None, :, :] - self.points[idx, None, :]  # (M, K, 3)
-        along = np.einsum("mkj,mj->mk", v, self.normals[idx])
-        return float((np.sqrt(np.einsum("mkj,mkj->mk", v, v)) + np.maximum(-along, 0.0)).min())
-
     def nearest(self, point_obj: np.ndarray) -> int:
         """Index of the region point nearest to an object-frame point."""
         d = self.points - point_obj

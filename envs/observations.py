@@ -22,14 +22,6 @@ axes, origin at the tool centre), which is what a policy needs to move toward a 
 - ``tcp_command`` (3,): the controller's commanded tool-centre target minus the tool centre
   (only with ``command_obs=True``; :func:`command_entry`). Actions move that target, not the
   tool (envs/control.py), so without it the policy acts on a state it cannot see.
-- ``tip_region`` (6,): from each fingertip (left, right) to the nearest point of the predicted
-  goal region, gripper frame (only with ``tip_region=True``; :func:`tip_region_entry`). The
-  region's centroid can lie off the surface (a ring round a mug's body, a handle's arc, two ear
-  cushions); the nearest region point never does, and it moves as the fingers move.
-- ``tip_object`` (6,): from each fingertip to the nearest perceived object point outside the
-  predicted region, gripper frame (only with ``tip_object=True``; :func:`tip_object_entry`):
-  what a finger must go round on its way to the region; ``BIG`` metres straight down when every
-  perceived point is in the region.
 
 ``"depth"`` adds ``depth`` and ``affordance_mask``: (1, H, W) uint8 images aligned pixel for
 pixel, channel-first for SB3's ``NatureCNN``. Depth maps ``depth_range`` linearly to 1..255 (0 = no
@@ -93,47 +85,6 @@ def command_entry(command: np.ndarray, tcp_pos: np.ndarray, tcp_mat: np.ndarray)
     """``tcp_command``: the commanded tool-centre target (world) minus the tool centre, gripper frame."""
     offset = np.asarray(tcp_mat).T @ (np.asarray(command, dtype=float) - np.asarray(tcp_pos, dtype=float))
     return {"tcp_command": np.clip(offset, -BIG, BIG).astype(np.float32)}
-
-
-def tip_region_space() -> dict[str, spaces.Box]:
-    """The ``tip_region`` entry (``tip_region=True``)."""
-    return {"tip_region": _box(6)}
-
-
-def tip_object_space() -> dict[str, spaces.Box]:
-    """The ``tip_object`` entry (``tip_object=True``)."""
-    return {"tip_object": _box(6)}
-
-
-def nearest_offsets(points: np.ndarray, tips: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
-                    tcp_mat: np.ndarray) -> np.ndarray:
-    """(T, 3): from each of the ``tips`` (world) to the nearest of ``points`` (object frame), gripper
-    frame; ``BIG`` along the gripper's z (straight down) where there are no points."""
-    tips = np.asarray(tips, dtype=float)
-    if len(points) == 0:
-        out = np.zeros((len(tips), 3))
-        out[:, 2] = BIG
-        return out
-    world = np.asarray(points, dtype=float) @ np.asarray(obj_mat, dtype=float).T + obj_pos
-    gap = world[None, :, :] - tips[:, None, :]  # (T, M, 3)
-    nearest = gap[np.arange(len(tips)), np.einsum("tmk,tmk->tm", gap, gap).argmin(axis=1)]
-    return nearest @ np.asarray(tcp_mat, dtype=float)  # R^T v for each row
-
-
-def tip_region_entry(region: "RegionSummary", tips: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
-                     tcp_mat: np.ndarray) -> dict[str, np.ndarray]:
-    """``tip_region``: for each fingertip (``tips``, (2, 3) world) the offset to the nearest predicted
-    region point (``region.region``, object frame), in the gripper frame, left then right."""
-    offset = nearest_offsets(region.region, tips, obj_pos, obj_mat, tcp_mat)
-    return {"tip_region": np.clip(offset.ravel(), -BIG, BIG).astype(np.float32)}
-
-
-def tip_object_entry(outside: np.ndarray, tips: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
-                     tcp_mat: np.ndarray) -> dict[str, np.ndarray]:
-    """``tip_object``: for each fingertip the offset to the nearest perceived object point outside the
-    predicted region (``outside``, object frame: what a finger must go round), gripper frame."""
-    offset = nearest_offsets(outside, tips, obj_pos, obj_mat, tcp_mat)
-    return {"tip_object": np.clip(offset.ravel(), -BIG, BIG).astype(np.float32)}
 
 
 def observation_space(cfg: ObservationConfig) -> spaces.Dict:

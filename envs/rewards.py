@@ -4,14 +4,6 @@ Dense Touch follows the early learning probe (what made touching learnable by PP
 minus the distance from the nearer fingertip (the pads' lower edge centres) to the nearest
 ground-truth region point, plus a success bonus, minus a penalty for shoving the object away.
 
-``reward_mode="approach"`` (Touch) is dense Touch with the distance measured to where a finger
-can come in from: only the region points a top-down fingertip can get to (``Episode.reachable``),
-and a fingertip on the wrong side of a point's surface (behind its tangent plane, inside the
-object) pays that depth again, ``|v| + max(0, -v . n)`` for ``v`` from the point to the tip and
-``n`` its outward normal. Plain distance rewards a finger for pressing down on a bottle's shoulder
-12 mm above its body, or on a hat's crown over its brim, and every move out and round costs
-first; here moving out toward the side a surface faces pays at once.
-
 Dense Grasp is staged (reach, align, close, lift, hold), each stage bounded so a later stage
 always pays more than an earlier one:
 
@@ -35,7 +27,7 @@ from dataclasses import dataclass
 
 from openad_gym.envs.success import LIFT_HEIGHT
 
-REWARD_MODES = ("dense", "sparse", "approach")
+REWARD_MODES = ("dense", "sparse")
 SUCCESS_BONUS = 10.0
 HOLD_BONUS = 1.0
 PUSH_PENALTY = 5.0  # per metre the object is shoved from where it rested (Touch)
@@ -54,15 +46,13 @@ class TouchTerms:
     distance: float  # nearer fingertip to the nearest ground-truth region point (m)
     displacement: float  # object shift from its resting place (m)
     success: bool
-    approach: float = 0.0  # the approach distance (reward_mode="approach", see the module doc; m)
 
 
 def touch_reward(mode: str, t: TouchTerms) -> float:
     """Touch reward for one step."""
     if mode == "sparse":
         return float(t.success)
-    distance = t.approach if mode == "approach" else t.distance
-    return -distance - PUSH_PENALTY * max(t.displacement - 0.01, 0.0) + (SUCCESS_BONUS if t.success else 0.0)
+    return -t.distance - PUSH_PENALTY * max(t.displacement - 0.01, 0.0) + (SUCCESS_BONUS if t.success else 0.0)
 
 
 @dataclass

@@ -2,8 +2,7 @@
 
 Success: a finger contact point on the object whose ground-truth score for the goal's affordance
 is at least 0.5 (the object library's labelling function decides). Dense reward: minus the
-fingertip distance to the ground-truth region, a push penalty, +10 on success; ``"approach"``: the
-same with the distance to where a finger can come in from (envs/rewards.py).
+fingertip distance to the ground-truth region, a push penalty, +10 on success (envs/rewards.py).
 """
 
 from __future__ import annotations
@@ -35,13 +34,7 @@ class OpenADTouchEnv(OpenADBaseEnv):
         success = touch_success(contacts)
         pos = self.scene.data.xpos[self.scene.object_body_id]
         shift = float(np.linalg.norm(pos[:2] - self.episode.rest_pos[:2]))
-        approach = 0.0
-        if self.cfg.reward_mode == "approach":
-            obj_pos, obj_mat = self.scene.object_frame()
-            tips = world_to_object(self.scene.fingertips(), obj_pos, obj_mat)
-            approach = self.episode.truth.approach_distance(tips, self.episode.reachable)
-        self._terms = TouchTerms(distance=self.fingertip_distance(), displacement=shift, success=success,
-                                 approach=approach)
+        self._terms = TouchTerms(distance=self.fingertip_distance(), displacement=shift, success=success)
         return success, touch_reward(self.cfg.reward_mode, self._terms)
 
     def _task_info(self) -> dict:

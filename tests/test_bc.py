@@ -163,21 +163,6 @@ def test_several_datasets_are_cloned_together_and_must_share_the_env(demos, tmp_
         _bc(demos, tmp_path / "mixed", dataset=[ID, "openad/touch-yaw-v0"], steps=5)
 
 
-def test_dagger_collects_the_clones_episodes_with_the_planners_labels_and_clones_them_in(demos, tmp_path):
-    root, hp = demos
-    clone = _bc(demos, tmp_path / "clone", steps=20)
-    result = collect(CollectSettings(env_id=ENV, episodes=2, seed=7, perception="oracle", root=root,
-                                     executor=str(clone.out), dataset_id="openad/touch-dagger-v0",
-                                     hyperparams_dir=hp, progress_bar=False))
-    ds = load_demos("openad/touch-dagger-v0", root)
-    meta = ds.storage.metadata["openad_gym"]
-    assert result.kept == result.tried == 2 and ds.total_episodes == 2  # failures too: DAgger keeps every state
-    assert meta["executor"] == str(clone.out) and meta["keep_all"] is True
-    assert "DAgger" in ds.storage.metadata["description"]
-    again = _bc(demos, tmp_path / "again", dataset=[ID, "openad/touch-dagger-v0"], steps=5, holdout=0.0)
-    assert again.metrics["episodes"] == 3 + 2
-
-
 def _no_training(*args, **kwargs):
     pytest.fail("a model was built before the bad setting was refused")
 

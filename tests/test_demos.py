@@ -11,9 +11,9 @@ import pytest
 minari = pytest.importorskip("minari")
 
 from openad_gym.agents.demos import (CollectSettings, collect, dataset_env, episode_metadata,  # noqa: E402
-                                     load_demos, perturb, record_episode)
+                                     load_demos, record_episode)
 from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes  # noqa: E402
-from openad_gym.agents.scripted import ScriptedPolicy, gripper_to_world  # noqa: E402
+from openad_gym.agents.scripted import ScriptedPolicy  # noqa: E402
 from openad_gym.cli import main  # noqa: E402
 from openad_gym.envs.sampler import plan_options  # noqa: E402
 
@@ -140,100 +140,6 @@ def test_depth_observations_keep_the_affordance_mask_losslessly(tmp_path):
         np.testing.assert_array_equal(ep.observations[key], rec.observations[key])
 
 
-def test_perturb_moves_only_the_motion_entries_within_the_box():
-    rng = np.random.default_rng(0)
-    action = np.array([0.5, -1.0, 0.0, 0.2, 1.0], dtype=np.float32)  # move, yaw rate, gripper
-    out = np.stack([perturb(action, 0.3, rng) for _ in range(2000)])
-    assert np.all(out[:, 4] == 1.0) and np.all(np.abs(out) <= 1.0)
-    assert np.std(out[:, 2]) == pytest.approx(0.3, rel=0.1) and np.mean(out[:, 0]) == pytest.approx(0.5, abs=0.03)
-    assert np.all(out[:, 1] >= -1.0) and np.mean(out[:, 1] > -1.0) > 0.4  # clipped at the box edge
-    np.testing.assert_array_equal(action, np.float32([0.5, -1.0, 0.0, 0.2, 1.0]))  # the recorded action is left as it was
-    touch = perturb(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32), 0.3, rng)
-    assert touch[3] == -1.0 and np.any(touch[:3] != 0.0)
-
-
-class _Recording(ScriptedPolicy):
-    """The planner, keeping the commanded target it mirrors after each step."""
-
-    def act(self, obs):
-        self.mirrors = [*getattr(self, "mirrors", []), self._command.copy()]
-        return super().act(obs)
-
-
-def test_noisy_demos_record_the_planners_action_and_keep_its_command_in_sync():
-    env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="oracle", command_obs=True)
-    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
-    clean = record_episode(env, ScriptedPolicy(ENV), plan.seed, plan_options(plan))
-    policy = _Recording(ENV)
-    noisy = record_episode(env, policy, plan.seed, plan_options(plan), action_noise=0.3)
-    again = record_episode(env, _Recording(ENV), plan.seed, plan_options(plan), action_noise=0.3)
-    np.testing.assert_array_equal(noisy.actions, again.actions)  # the noise is drawn from the seed
-    n = min(len(clean.actions), len(noisy.actions))
-    assert not np.allclose(clean.observations["tcp_pos"][1:n], noisy.observations["tcp_pos"][1:n])
-    # the recorded action is the planner's (in the box, gripper as planned), and its mirror of the
-    # commanded target is the env's own after every perturbed step
-    assert np.all(np.abs(noisy.actions) <= 1.0) and np.all(noisy.actions[:, -1] == 1.0)
-    obs = noisy.observations
-    for i, mirror in enumerate(policy.mirrors[1:], start=1):
-        world = obs["tcp_pos"][i] + gripper_to_world(obs["tcp_yaw"][i]) @ obs["tcp_command"][i]
-        np.testing.assert_allclose(mirror, world, atol=1e-3)  # the gripper frame of the obs: yaw only
-    env.close()
-
-
-class _Learner:
-    """A stand-in learner for DAgger: moves the tool along +x and triggers one grasp at step 3."""
-
-    name = "learner"
-
-    def reset(self, env, obs, info):
-        self.t = 0
-
-    def act(self, obs):
-        self.t += 1
-        return np.array([0.5, 0.0, 0.0, 0.0, 1.0 if self.t == 3 else -1.0], dtype=np.float32)
-
-
-def test_dagger_records_the_planners_labels_on_the_learners_states_and_tracks_its_grasps():
-    env = gym.make("OpenADGrasp-v0", perception="oracle", max_episode_steps=12, grasp_approach="top")
-    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
-    planner = _Recording("OpenADGrasp-v0")
-    ep = record_episode(env, planner, plan.seed, plan_options(plan), executor=_Learner())
-    obs = ep.observations
-    # the env went where the learner sent it (+x), the recorded actions are the planner's own
-    assert obs["tcp_pos"][-1][0] - obs["tcp_pos"][0][0] > 0.01
-    assert not np.allclose(ep.actions[:, 0], 0.5) and np.all(ep.actions[:, -1] <= 0.0)
-    # the learner's trigger (step 3) came with nothing between the pads: the env's gate ignored it
-    # (envs/grasp_gate.py), so no attempt was spent and the planner takes nothing as tried
-    assert env.unwrapped._attempts == 0 and planner._attempts == 1 and len(planner._tried) == 0
-    for i, mirror in enumerate(planner.mirrors[1:], start=1):  # its command mirror stays the env's
-        world = obs["tcp_pos"][i] + gripper_to_world(obs["tcp_yaw"][i]) @ obs["tcp_command"][i]
-        np.testing.assert_allclose(mirror, world, atol=1e-3)
-    env.close()
-
-
-def test_the_ground_truth_teacher_records_the_privileged_touchers_actions_on_the_observations(tmp_path):
-    from openad_gym.envs.scripted import ScriptedToucher
-
-    result = collect(_settings(tmp_path, episodes=2, teacher="ground-truth", perception="detector",
-                               dataset_id="test/touch-gt-v0"))
-    assert result.kept == result.successes == 2  # the privileged toucher touches both
-    ds = load_demos("test/touch-gt-v0", tmp_path)
-    meta = ds.storage.metadata
-    assert "ground-truth teacher" in meta["description"] and "GroundTruthTouchPolicy" in meta["algorithm_name"]
-    assert meta["openad_gym"]["teacher"] == "ground-truth-touch"
-    # the recorded actions are the toucher's on those seeds, step for step
-    env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="detector")
-    plan = plan_episodes(load_goals("train"), env_categories(env), 1, 0, env_task_affordances(env))[0]
-    env.reset(seed=plan.seed, options=plan_options(plan))
-    toucher = ScriptedToucher(env.unwrapped)
-    toucher.reset()
-    first = next(iter(ds.iterate_episodes()))
-    for action in first.actions[:5]:
-        np.testing.assert_allclose(action, toucher.act(), atol=1e-6)
-        env.step(action)
-    env.close()
-
-
 def test_bad_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="episodes.*got 0"):
         _settings(tmp_path, episodes=0)
@@ -241,16 +147,6 @@ def test_bad_settings_are_named(tmp_path):
         _settings(tmp_path, env_id="CartPole-v1")
     with pytest.raises(ValueError, match="unknown perception 'lidar'"):
         _settings(tmp_path, perception="lidar")
-    with pytest.raises(ValueError, match=r"action_noise.*\[0, 1\].*got -0.1"):
-        _settings(tmp_path, action_noise=-0.1)
-    with pytest.raises(ValueError, match="executor.*trained policy folder or default, got 'scripted'"):
-        _settings(tmp_path, executor="scripted")
-    with pytest.raises(ValueError, match="--executor runs/clone.*--action-noise 0.2.*one of the two"):
-        _settings(tmp_path, executor="runs/clone", action_noise=0.2)
-    with pytest.raises(ValueError, match="unknown teacher 'human'"):
-        _settings(tmp_path, teacher="human")
-    with pytest.raises(ValueError, match="--teacher ground-truth touches.*not OpenADGrasp-v0's"):
-        _settings(tmp_path, env_id="OpenADGrasp-v0", teacher="ground-truth")
     with pytest.raises(ValueError, match="bad dataset id 'no version'"):
         _settings(tmp_path, dataset_id="no version")
     with pytest.raises(ValueError, match="perception='oracle'.*--perception"):

@@ -60,11 +60,11 @@ class _NoModules(pickle.Pickler):
         return None
 
 
-def _mid_episode(env_id: str, options: dict | None = None, **kw) -> gym.Env:
+def _mid_episode(env_id: str, **kw) -> gym.Env:
     env = gym.make(env_id, **{**ORACLE, **kw})
     env.reset(seed=1)  # an episode before: the scene has swapped its object once already
     env.step(np.zeros(env.action_space.shape, np.float32))
-    env.reset(seed=2, options=options)
+    env.reset(seed=2)
     rng = np.random.default_rng(0)
     for _ in range(3):
         env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
@@ -87,16 +87,24 @@ def test_touch_copy_mid_episode_steps_on_as_the_original(kw):
 
 
 def test_grasp_copy_runs_the_primitive_as_the_original():
-    # the registered defaults but a top-down gripper: the pregrasp start is over a top-down grasp
-    env = _mid_episode("OpenADGrasp-v0", options={"start": "pregrasp"}, grasp_approach="top")
+    from openad_gym.agents.scripted import ScriptedPolicy
+
+    # the registered defaults but a top-down gripper; the planner brings the open pads to its grasp
+    env = gym.make("OpenADGrasp-v0", **ORACLE, grasp_approach="top")
     assert env.unwrapped.cfg.control_mode == "pd_ee_delta_pos_yaw_grasp"
-    envs = [env, *_copies(env)]
-    down = np.zeros(env.action_space.shape, np.float32)
-    down[2] = -1.0
-    grasp = np.zeros_like(down)
-    grasp[-1] = 1.0
-    outs = _step_all(envs, [down, down, down, grasp, down])
-    assert outs[-1][4]["grasp_attempts"] >= 1  # the primitive ran in the original and in both copies
+    obs, info = env.reset(seed=2)
+    planner = ScriptedPolicy("OpenADGrasp-v0")
+    planner.reset(env, obs, info)
+    for _ in range(150):
+        action = np.asarray(planner.act(obs), np.float32)
+        if action[-1] > 0:
+            break
+        obs, *_ = env.step(action)
+    assert action[-1] > 0, "the planner never triggered a grasp"
+    envs = [env, *_copies(env)]  # copied just before the trigger
+    still = np.zeros_like(action)
+    outs = _step_all(envs, [action, still, still])
+    assert outs[0][4]["grasp_attempts"] == 1  # the primitive ran in the original and in both copies
     for e in envs:
         e.close()
 

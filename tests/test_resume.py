@@ -87,3 +87,15 @@ def test_a_resume_with_other_env_keywords_says_it_trains_on_new_envs(settings, t
     assert res.num_timesteps == BUDGET
     err = capsys.readouterr().err
     assert f"resuming {step_256} from its weights alone (the envs start over): env_kwargs {{}} -> " in err
+
+
+def test_a_state_recorded_before_an_option_was_retired_resumes_exactly_at_its_off_value():
+    from types import SimpleNamespace
+
+    from openad_gym.agents.resume import mismatch
+
+    recipe = {"env_id": "OpenADTouch-v0", "env_kwargs": {}, "n_envs": 2, "scene_pool": None}
+    assert mismatch(SimpleNamespace(recipe={**recipe, "pregrasp_starts": 0.0}), recipe) is None
+    why = mismatch(SimpleNamespace(recipe={**recipe, "pregrasp_starts": 0.5}), recipe)
+    assert why == "pregrasp_starts 0.5 -> None"
+    assert mismatch(SimpleNamespace(recipe={**recipe, "n_envs": 4}), recipe) == "n_envs 4 -> 2"

@@ -80,39 +80,3 @@ def test_sparse_reward_is_zero_until_success():
     env.close()
 
 
-def test_approach_distance_charges_the_wrong_side_of_the_surface():
-    from openad_gym.envs.ground_truth import GroundTruthRegion
-
-    # two region points on a box's side face x = 0.05 (outward normal +x) and one on its top (normal +z)
-    region = GroundTruthRegion(points=np.array([[0.05, 0.0, 0.02], [0.05, 0.0, 0.06], [0.0, 0.0, 0.1]]),
-                               normals=np.array([[1.0, 0, 0], [1.0, 0, 0], [0, 0, 1.0]]), scores=np.ones(3),
-                               outside=np.zeros((0, 3)), outside_normals=np.zeros((0, 3)))
-    beside = np.array([[0.08, 0.0, 0.02]])  # 3 cm out from the face: plain distance
-    assert np.isclose(region.approach_distance(beside), 0.03)
-    above_inside = np.array([[0.03, 0.0, 0.11]])  # on top, 2 cm inside the side face's plane
-    # to the upper side point: |(-0.02, 0, 0.05)| + 0.02; to the top point: |(0.03, 0, 0.01)| (in front of it)
-    assert np.isclose(region.approach_distance(above_inside), np.hypot(0.03, 0.01))
-    side_only = np.array([0, 1])
-    assert np.isclose(region.approach_distance(above_inside, side_only), np.hypot(0.02, 0.05) + 0.02)
-    assert region.approach_distance(above_inside) <= region.approach_distance(above_inside, np.zeros(0, int)) + 1e-12
-    # the plain distance would not tell the tip to come out: it is nearer the side face from inside
-    assert region.distance_many(np.array([[0.04, 0.0, 0.06]])) < region.distance_many(np.array([[0.062, 0.0, 0.06]]))
-    assert region.approach_distance(np.array([[0.04, 0.0, 0.06]]), side_only) > \
-        region.approach_distance(np.array([[0.062, 0.0, 0.06]]), side_only)
-
-
-def test_approach_reward_is_minus_the_approach_distance_to_reachable_points():
-    from openad_gym.transforms import world_to_object
-
-    env = make(reward_mode="approach")
-    env.reset(seed=1)
-    u = env.unwrapped
-    _, r, *_ = env.step(np.zeros(4, dtype=np.float32))
-    pos, mat = u.object_pose()
-    tips = world_to_object(u.fingertips(), pos, mat)
-    expected = u.ground_truth.approach_distance(tips, u.episode.reachable)
-    assert len(u.episode.reachable) and np.isclose(r, -expected)  # no push, no success on the first step
-    assert expected >= u.ground_truth.distance_many(tips) - 1e-12
-    env.close()
-    with pytest.raises(ValueError, match="reward_mode 'approach' is not defined for OpenADGraspEnv"):
-        gym.make("OpenADGrasp-v0", perception="oracle", num_points=128, reward_mode="approach")
