@@ -33,9 +33,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", type=Path, default=None, help="checkpoint folder or run folder to resume")
     p.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object of gymnasium.make keywords")
     p.add_argument("--vec-env", choices=("dummy", "subproc"), default=None)
-    p.add_argument("--scene-pool", default=None, metavar="SIZE,REUSE",
-                   help="training envs reuse perceived scenes: SIZE in the pool, each for REUSE episodes "
-                        "(envs/scene_pool.py); 'off': every reset fresh (default: the YAML's)")
     p.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=None)
     p.add_argument("--checkpoint-freq", type=int, default=None, help="env steps between checkpoints")
@@ -102,7 +99,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     from openad_gym.agents.hub import add_commands as add_hub_commands
 
-    add_hub_commands(sub)  # policy export-hub | import-hub
+    policy_actions = add_hub_commands(sub)  # policy export-hub | import-hub
+
+    from openad_gym.agents.tables import add_commands as add_table_commands
+
+    add_table_commands(sub, policy_actions)  # tables | policy card
 
     from openad_gym.agents.demos import add_commands as add_demos_commands
 
@@ -121,7 +122,7 @@ def _train(args: argparse.Namespace) -> int:
 
     result = train(TrainSettings(
         env_id=args.env, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed,
-        out=args.out, resume=args.resume, env_kwargs=args.env_kwargs, vec_env=args.vec_env, scene_pool=args.scene_pool,
+        out=args.out, resume=args.resume, env_kwargs=args.env_kwargs, vec_env=args.vec_env,
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
         progress_bar=not args.no_progress,

@@ -29,9 +29,6 @@ RUN_CALLBACK = "openad_gym.agents.zoo.OpenADRunCallback"
 RUN_CALLBACK_KEYS: tuple[str, ...] = ("eval_freq", "eval_episodes", "checkpoint_freq")
 ENV_WRAPPER = "openad_gym.agents.wrappers.RecoverEnvErrors"
 """The ``env_wrapper`` every section names first (``openad-gym train`` always puts it on)."""
-SCENE_POOL = "openad_gym.envs.scene_pool.ScenePool"
-"""The second ``env_wrapper`` a section may name, with its keywords (``{size: 8, reuse: 4}``): the
-training envs' pool of perceived scenes (envs/scene_pool.py); evaluation envs never get it."""
 
 _ZOO_RUN_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs")
 # zoo keys that openad-gym train does not implement (the zoo does): refused, not ignored
@@ -82,7 +79,6 @@ class AlgoConfig:
     eval_episodes: int = 50
     checkpoint_freq: int = 50_000
     vec_env: str = "dummy"
-    scene_pool: dict[str, int] | None = None  # ScenePool keywords for the training envs (None: every reset fresh)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def check(self, where: str = "") -> "AlgoConfig":
@@ -96,16 +92,6 @@ class AlgoConfig:
             raise ValueError(f"{prefix}env_kwargs must be a mapping, got {self.env_kwargs!r}")
         if not isinstance(self.policy, str):
             raise ValueError(f"{prefix}policy must be a policy name, got {self.policy!r}")
-        if self.scene_pool is not None:
-            from openad_gym.envs.scene_pool import ScenePoolConfig
-
-            if not isinstance(self.scene_pool, dict):
-                raise ValueError(f"{prefix}scene_pool must be a mapping such as {{'size': 8, 'reuse': 4}}, "
-                                 f"got {self.scene_pool!r}")
-            try:
-                ScenePoolConfig(**self.scene_pool)
-            except TypeError as err:
-                raise ValueError(f"{prefix}scene_pool {self.scene_pool!r}: {err}") from None
         return self
 
     def sb3_kwargs(self) -> dict[str, Any]:
@@ -124,21 +110,15 @@ class AlgoConfig:
             "normalize": self.normalize, "env_kwargs": self.env_kwargs,
             "eval_freq": self.eval_freq, "eval_episodes": self.eval_episodes,
             "checkpoint_freq": self.checkpoint_freq, "vec_env": self.vec_env,
-            "scene_pool": self.scene_pool, "algo_kwargs": self.algo_kwargs,
+            "algo_kwargs": self.algo_kwargs,
         }
 
 
-def env_wrappers(wrapper: Any, where: str) -> dict[str, int] | None:
-    """A section's ``env_wrapper``: :data:`ENV_WRAPPER` alone, or then :data:`SCENE_POOL` with its
-    keywords; returns those keywords (None without a pool). Anything else is a ValueError."""
-    if wrapper in (None, ENV_WRAPPER, [ENV_WRAPPER]):
-        return None
-    if (isinstance(wrapper, list) and len(wrapper) == 2 and wrapper[0] == ENV_WRAPPER
-            and isinstance(wrapper[1], dict) and list(wrapper[1]) == [SCENE_POOL]):
-        kwargs = wrapper[1][SCENE_POOL]
-        return dict(kwargs) if isinstance(kwargs, dict) else kwargs
-    raise ValueError(f"{where}: env_wrapper {wrapper!r} is not taken by openad-gym train: it takes {ENV_WRAPPER}, "
-                     f"optionally followed by {{{SCENE_POOL}: {{size: N, reuse: M}}}}")
+def check_env_wrapper(wrapper: Any, where: str) -> None:
+    """A section's ``env_wrapper`` must be :data:`ENV_WRAPPER` (or absent); else a ValueError."""
+    if wrapper not in (None, ENV_WRAPPER, [ENV_WRAPPER]):
+        raise ValueError(f"{where}: env_wrapper {wrapper!r} is not taken by openad-gym train: it takes "
+                         f"{ENV_WRAPPER} alone")
 
 
 def linear_schedule(initial: float) -> Callable[[float], float]:
@@ -258,9 +238,8 @@ def load_algo_config(env_id: str, algo: str, location: Path | str = HYPERPARAMS_
         if key in section:
             raise ValueError(f"{where}: the zoo key {key!r} is not taken by openad-gym train; "
                              "train with python -m rl_zoo3.train, or drop it")
-    scene_pool = env_wrappers(section.pop("env_wrapper", None), where)
+    check_env_wrapper(section.pop("env_wrapper", None), where)
     run = run_callback_kwargs(section, where)
-    run["scene_pool"] = scene_pool
     run.update({k: section.pop(k) for k in _ZOO_RUN_KEYS if k in section})
     if isinstance(section.get("policy_kwargs"), str):
         raise ValueError(f"{where}: give policy_kwargs as a mapping, not the string "

@@ -397,8 +397,9 @@ def import_hub(folder: Path | str, out: Path | str, overwrite: bool = False) -> 
     return out
 
 
-def add_commands(sub: Any) -> None:
-    """Add ``policy export-hub`` and ``policy import-hub`` to the top-level parser."""
+def add_commands(sub: Any) -> Any:
+    """Add ``policy export-hub`` and ``policy import-hub`` to the top-level parser; returns the
+    ``policy`` group's subparsers (``policy card`` is added there, agents/tables.py)."""
     group = sub.add_parser("policy", help="share policy folders: to and from the Hugging Face Hub layout")
     actions = group.add_subparsers(dest="policy_command", metavar="ACTION", required=True)
     e = actions.add_parser("export-hub", help="a policy folder -> a folder laid out as huggingface_sb3 pushes it")
@@ -414,6 +415,7 @@ def add_commands(sub: Any) -> None:
     i.add_argument("out", type=Path, help="policy folder to write")
     i.add_argument("--overwrite", action="store_true")
     i.set_defaults(func=_import)
+    return actions
 
 
 def _export(args: Any) -> int:

@@ -103,14 +103,15 @@ def load(folder: Path) -> TrainingState | None:
     return state
 
 
-RETIRED_RECIPE = {"pregrasp_starts": 0.0}
+RETIRED_RECIPE = {"pregrasp_starts": 0.0, "scene_pool": None}
 """Recipe entries of options since removed, at the value that trained on the envs a run makes now
-(the Grasp start curriculum, removed after commit 60b4da3: a share of 0 was no curriculum)."""
+(removed after commit 60b4da3: the Grasp start curriculum, where a share of 0 was no curriculum,
+and the training-time scene pool, where None was no pool)."""
 
 
 def mismatch(state: TrainingState, recipe: dict[str, Any]) -> str | None:
     """Why ``state``'s envs are not the envs a run of ``recipe`` would train on (None: they are).
-    A resume with other env keywords, env count or scene pool trains on new envs."""
+    A resume with other env keywords or env count trains on new envs."""
     old = {k: v for k, v in state.recipe.items() if k not in RETIRED_RECIPE or RETIRED_RECIPE[k] != v}
     changed = [k for k in sorted(set(old) | set(recipe)) if old.get(k) != recipe.get(k)]
     if not changed:

@@ -2,7 +2,8 @@
 
 The card (``card.md``, plus the same facts in ``policy.json``) records how the policy was made
 and how it scores: the training command, seed, timesteps, wall time, machine, and the
-evaluation table (success with 95% Wilson intervals, over the episodes evaluated).
+evaluation table (success with 95% Wilson intervals, over the episodes evaluated), between the
+markers ``openad-gym policy card FOLDER --check`` compares with the folder's ``eval/`` files.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 
 from openad_gym.agents.policies import how_trained, shipped_policy_dir
 from openad_gym.agents.policy_io import META_FILE, check_policy_folder, resolve_policy_dir
+from openad_gym.agents.tables import SCORES_BLOCK, begin_marker, end_marker
 from openad_gym.atomic import atomic_dir, write_json, write_text
 
 
@@ -30,13 +32,13 @@ def card_text(env_id: str, meta: dict[str, Any], run: dict[str, Any], evals: lis
         f"| training wall time | {float(run.get('wall_s', 0.0)) / 60:.1f} min |",
         f"| machine | {run.get('machine', '?')} |",
         f"| env keywords | `{json.dumps(meta.get('env_kwargs', {}))}` |", "",
-        "## Scores", "",
+        "## Scores", "", begin_marker(SCORES_BLOCK),
         "| goals | perception | episodes | success | 95% Wilson CI | mean length |", "|---|---|---|---|---|---|",
     ]
     for e in evals:
         lines.append(f"| {e['goals']} | {e['perception']} | {e['n']} | {100 * e['rate']:.1f}% | "
                      f"[{100 * e['ci_low']:.1f}, {100 * e['ci_high']:.1f}] | {e['mean_length']:.1f} |")
-    lines += ["", "Evaluation command: `" + " ".join(str(e.get("command", "")) for e in evals[:1]) + "` (and the "
+    lines += [end_marker(SCORES_BLOCK), "", "Evaluation command: `" + " ".join(str(e.get("command", "")) for e in evals[:1]) + "` (and the "
               "same with the other goal sets / perception modes).", ""]
     lines += ["## Use it", "", f"`openad-gym evaluate --env {env_id} --policy {policy}`, or in your own loop "
               f'`load_policy("{policy}", {make_line(env_id, meta.get("env_kwargs", {}))})` '

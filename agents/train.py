@@ -47,7 +47,6 @@ from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.wrappers import RecoverEnvErrors
 from openad_gym.agents.policy_io import MODEL_FILE, VECNORM_FILE, read_meta, resolve_policy_dir, save_policy
 from openad_gym.atomic import write_json
-from openad_gym.envs.scene_pool import ScenePool, ScenePoolConfig
 
 MAX_SEED = 2**31 - 1
 
@@ -65,7 +64,6 @@ class TrainSettings:
     resume: Path | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     vec_env: str | None = None
-    scene_pool: str | None = None  # "SIZE,REUSE" or "off" (None: the file's)
     eval_freq: int | None = None
     eval_episodes: int | None = None
     checkpoint_freq: int | None = None
@@ -95,21 +93,6 @@ class TrainSettings:
             raise ValueError(f"vec_env (--vec-env) must be 'dummy' or 'subproc', got {self.vec_env!r}")
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs (--env-kwargs) must be a dict, got {self.env_kwargs!r}")
-        if self.scene_pool is not None:
-            parse_scene_pool(self.scene_pool)
-
-
-def parse_scene_pool(text: str) -> dict[str, int] | None:
-    """``--scene-pool``: "SIZE,REUSE" -> ScenePool keywords; "off" -> None; else a ValueError."""
-    if text == "off":
-        return None
-    parts = str(text).split(",")
-    try:
-        size, reuse = (int(p) for p in parts)
-    except ValueError:
-        raise ValueError(f"scene_pool (--scene-pool) must be SIZE,REUSE (two integers) or 'off', got {text!r}") from None
-    ScenePoolConfig(size, reuse)
-    return {"size": size, "reuse": reuse}
 
 
 def check_seed(seed: Any, name: str = "seed (--seed)") -> int:
@@ -139,8 +122,6 @@ def resolve_config(s: TrainSettings) -> AlgoConfig:
         value = getattr(s, name)
         if value is not None:
             setattr(cfg, name, value)
-    if s.scene_pool is not None:
-        cfg.scene_pool = parse_scene_pool(s.scene_pool)
     if s.timesteps is not None:
         cfg.n_timesteps = s.timesteps
     cfg.env_kwargs = {**cfg.env_kwargs, **s.env_kwargs}
@@ -154,7 +135,7 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> Ve
     # Monitor (and to SB3's evaluation, which counts episodes by Monitor's records). The scene pool
     # is for training only: evaluation always draws fresh.
     venv = make_vec_env(
-        _RecoveringEnv(cfg.env_id, cfg.scene_pool if training else None), n_envs=n_envs, seed=seed,
+        _RecoveringEnv(cfg.env_id), n_envs=n_envs, seed=seed,
         vec_env_cls=vec_cls, env_kwargs=cfg.env_kwargs,
         monitor_kwargs={"info_keywords": ("is_success",)},
     )
@@ -168,18 +149,15 @@ def build_vec_env(cfg: AlgoConfig, n_envs: int, seed: int, training: bool) -> Ve
 
 
 class _RecoveringEnv:
-    """A picklable env factory (SubprocVecEnv needs one): ``gym.make`` under RecoverEnvErrors,
-    then under a :class:`~openad_gym.envs.scene_pool.ScenePool` with ``scene_pool``'s keywords."""
+    """A picklable env factory (SubprocVecEnv needs one): ``gym.make`` under RecoverEnvErrors."""
 
-    def __init__(self, env_id: str, scene_pool: dict[str, int] | None = None):
+    def __init__(self, env_id: str):
         self.env_id = env_id
-        self.scene_pool = scene_pool
 
     def __call__(self, **kwargs: Any) -> Any:
         import gymnasium as gym
 
-        env = RecoverEnvErrors(gym.make(self.env_id, **kwargs))
-        return env if self.scene_pool is None else ScenePool(env, **self.scene_pool)
+        return RecoverEnvErrors(gym.make(self.env_id, **kwargs))
 
 
 def _default_out(s: TrainSettings) -> Path:
@@ -237,8 +215,7 @@ def train(s: TrainSettings) -> TrainResult:
     venv: VecEnv | None = None
     try:
         eval_env = build_vec_env(cfg, 1, s.seed + 10_000, training=False)
-        recipe = {"env_id": s.env_id, "env_kwargs": cfg.env_kwargs, "n_envs": cfg.n_envs,
-                  "scene_pool": cfg.scene_pool}
+        recipe = {"env_id": s.env_id, "env_kwargs": cfg.env_kwargs, "n_envs": cfg.n_envs}
         venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
         if resume_from is not None:
             if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():

@@ -1,7 +1,7 @@
 """How close ``openad-gym train``'s loop comes to the env's own speed, measured in one run.
 
     MUJOCO_GL=egl python bench/bench_train_loop.py [--env OpenADTouch-v0] [--n-envs 1,2,4,8]
-        [--timesteps 4096] [--env-steps 2000] [--obs-mode state] [--scene-pool SIZE,REUSE|off]
+        [--timesteps 4096] [--env-steps 2000] [--obs-mode state]
         [--vec-env dummy|subproc] [--no-progress]
 
 For each ``--n-envs`` value it first times the env alone (one ``gymnasium.make`` env, unwrapped,
@@ -100,7 +100,7 @@ def env_alone(env_id: str, env_kwargs: dict, steps: int, seed: int) -> dict:
 
 
 def train_loop(env_id: str, n_envs: int, timesteps: int, seed: int, env_kwargs: dict, n_steps: int | None,
-               progress: bool, scene_pool: str | None = None, vec_env: str | None = None) -> dict:
+               progress: bool, vec_env: str | None = None) -> dict:
     """Time ``learn`` on the stack ``agents/train.py`` builds (see the module doc)."""
     import torch
 
@@ -112,7 +112,7 @@ def train_loop(env_id: str, n_envs: int, timesteps: int, seed: int, env_kwargs: 
 
     torch.set_num_threads(1)
     cfg = resolve_config(TrainSettings(env_id, n_envs=n_envs, timesteps=timesteps, seed=seed,
-                                       env_kwargs=env_kwargs, progress_bar=progress, scene_pool=scene_pool,
+                                       env_kwargs=env_kwargs, progress_bar=progress,
                                        vec_env=vec_env))
     kwargs = cfg.sb3_kwargs()
     if n_steps is not None:
@@ -186,7 +186,6 @@ def main() -> None:
     p.add_argument("--env-steps", type=int, default=2000, help="steps of the env-alone timing")
     p.add_argument("--obs-mode", default=None, help="env obs_mode (default: the YAML's env_kwargs)")
     p.add_argument("--perception", default=None, help="env perception (default: the YAML's / the env's: detector)")
-    p.add_argument("--scene-pool", default=None, help="training envs' scene pool SIZE,REUSE or 'off' (default: the YAML's)")
     p.add_argument("--vec-env", choices=("dummy", "subproc"), default=None,
                    help="subproc: one process per env, both cores; only the wall-clock rates mean anything then "
                         "(the parts are the main process's CPU)")
@@ -210,8 +209,8 @@ def main() -> None:
         alone = env_alone(args.env, env_kwargs, args.env_steps, args.seed)
         n_steps = args.rollout // n if args.rollout else args.n_steps
         loop = train_loop(args.env, n, args.timesteps, args.seed, env_kwargs, n_steps, not args.no_progress,
-                          args.scene_pool, args.vec_env)
-        row = {"env": args.env, "env_kwargs": env_kwargs, "scene_pool": args.scene_pool,
+                          args.vec_env)
+        row = {"env": args.env, "env_kwargs": env_kwargs,
                "vec_env": args.vec_env or "dummy", **alone, **loop,
                "rollout_ratio": round(loop["rollout_steps_per_s"] / alone["env_steps_per_s_with_resets"], 3),
                "learn_ratio": round(loop["learn_steps_per_s"] / alone["env_steps_per_s_with_resets"], 3),

@@ -134,8 +134,7 @@ class SceneSnapshot:
 
     ``reset(options={"scene": snapshot})`` starts that episode again, bit for bit the same initial
     state, without drawing or perceiving: the object is placed as it was, the arm is at home, and
-    the view is the one the detector gave for exactly that state. A training-time scene pool
-    (envs/scene_pool.py) reuses scenes this way; evaluation always draws fresh."""
+    the view is the one the detector gave for exactly that state."""
 
     episode: Episode
     view: AffordanceView

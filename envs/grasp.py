@@ -52,7 +52,7 @@ from openad_gym.transforms import world_to_object
 ROBOT_BASE_XY = np.zeros(2)
 """World (x, y) of the iiwa's base: a horizontal grasp's approaches are judged from it."""
 FIRST_PLANS = 64
-"""First proposals kept per view (a replayed scene, envs/scene_pool.py, is not planned again)."""
+"""First proposals kept per view (a replayed scene snapshot is not planned again)."""
 PRIMITIVE_CLOSE_STEPS = 8  # control periods (0.4 s) to close on the object
 PRIMITIVE_LIFT = 0.08  # m the primitive raises the tool centre
 PRIMITIVE_LIFT_STEPS = 10  # control periods of the lift
@@ -128,7 +128,7 @@ class OpenADGraspEnv(OpenADBaseEnv):
             key = (obj_pos.tobytes(), obj_mat.tobytes(), scene.tcp_yaw())
             memo = self._first_plans.get(id(self.view))
             if not self._tried and memo is not None and memo[0] is self.view and memo[1] == key:
-                self.proposal = memo[2]  # a replayed scene (envs/scene_pool.py): the same plan on the same inputs
+                self.proposal = memo[2]  # a replayed scene snapshot: the same plan on the same inputs
             else:
                 self.proposal = propose_grasp(self.view.points, self.view.scores, obj_pos, obj_mat,
                                               self.episode.centre_local, np.asarray(cfg.camera_pos, dtype=float),

@@ -13,15 +13,14 @@ E=".venv/bin/openad-gym evaluate --no-progress --overwrite --perception detector
 touch_stream() {
     $E --env OpenADTouch-v0 --policy assets/policies/OpenADTouch-v0 --goals train --episodes 200 --seed 1000 --out $OUT/touch_train
     $E --env OpenADTouch-v0 --policy assets/policies/OpenADTouch-v0 --goals synonyms --episodes 200 --seed 2000 --out $OUT/touch_synonyms
-    $E --env OpenADTouch-v0 --policy scripted --goals train --episodes 100 --seed 1000 --out $OUT/touch_scripted_train
+    $E --env OpenADTouch-v0 --policy scripted --goals train --episodes 200 --seed 1000 --out $OUT/touch_scripted_train
+    $E --env OpenADTouch-v0 --policy ground-truth --goals train --episodes 200 --seed 1000 --out $OUT/touch_ground_truth_train
     .venv/bin/python bench/bench_mask_quality.py --resets 200 --threads 1 > $OUT/mask_quality.txt
 }
 grasp_stream() {
     $E --env OpenADGrasp-v0 --policy assets/policies/OpenADGrasp-v0 --goals train --episodes 200 --seed 1000 --out $OUT/grasp_train
     $E --env OpenADGrasp-v0 --policy assets/policies/OpenADGrasp-v0 --goals synonyms --episodes 200 --seed 2000 --out $OUT/grasp_synonyms
-    $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw"}' --goals train --episodes 200 --seed 1000 --out $OUT/grasp_scripted_train
-    $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw_grasp", "grasp_proposal": true}' --goals train --episodes 200 --seed 1000 --out $OUT/grasp_scripted_primitive_train
-    $E --env OpenADGrasp-v0 --policy scripted --env-kwargs '{"control_mode": "pd_ee_delta_pos_yaw", "grasp_approach": "side"}' --goals assets/baselines/OpenADGrasp-v0_scripted_wrap_grasp_side/goals.txt --episodes 100 --seed 1000 --out $OUT/grasp_scripted_wrap_grasp_side
+    $E --env OpenADGrasp-v0 --policy scripted --goals train --episodes 200 --seed 1000 --out $OUT/grasp_scripted_train
 }
 touch_stream > "$OUT/touch_stream.log" 2>&1 &
 t=$!

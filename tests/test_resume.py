@@ -94,8 +94,10 @@ def test_a_state_recorded_before_an_option_was_retired_resumes_exactly_at_its_of
 
     from openad_gym.agents.resume import mismatch
 
-    recipe = {"env_id": "OpenADTouch-v0", "env_kwargs": {}, "n_envs": 2, "scene_pool": None}
-    assert mismatch(SimpleNamespace(recipe={**recipe, "pregrasp_starts": 0.0}), recipe) is None
+    recipe = {"env_id": "OpenADTouch-v0", "env_kwargs": {}, "n_envs": 2}
+    assert mismatch(SimpleNamespace(recipe={**recipe, "pregrasp_starts": 0.0, "scene_pool": None}), recipe) is None
+    assert mismatch(SimpleNamespace(recipe={**recipe, "scene_pool": {"size": 8, "reuse": 4}}), recipe) == \
+        "scene_pool {'size': 8, 'reuse': 4} -> None"
     why = mismatch(SimpleNamespace(recipe={**recipe, "pregrasp_starts": 0.5}), recipe)
     assert why == "pregrasp_starts 0.5 -> None"
     assert mismatch(SimpleNamespace(recipe={**recipe, "n_envs": 4}), recipe) == "n_envs 4 -> 2"

@@ -310,3 +310,12 @@ def test_weighted_embedding_regression_by_hand():
     w = torch.tensor([1.0, 3.0])
     assert embedding_regression(point, labels, target, w).item() == pytest.approx((1 * 0 + 3 * 0 + 3 * 2) / 7)
     assert embedding_regression(point, labels, target, torch.ones(2)).item() == pytest.approx(2 / 3)
+
+
+def test_loading_an_encoder_shows_no_weights_bar_and_leaves_the_setting_as_it_was(tiny_bert, capfd):
+    from transformers.utils import logging as hf_logging
+
+    assert hf_logging.is_progress_bar_enabled()
+    load_text_encoder("bert", tiny_bert)
+    assert "Loading weights" not in capfd.readouterr().err
+    assert hf_logging.is_progress_bar_enabled()  # a caller's own loads still show it

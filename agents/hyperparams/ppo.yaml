@@ -9,9 +9,7 @@
 # eval_freq env steps over eval_episodes episodes, best/ and final/ policy folders, checkpoints
 # every checkpoint_freq env steps). n_timesteps is each task's step budget for PPO from scratch
 # (issue 24: Touch 2M, Grasp 3M), so `openad-gym train --env <id>` with no flags runs the recipe
-# scripts/train_seeds.sh trains over seeds. A second env_wrapper entry,
-# {openad_gym.envs.scene_pool.ScenePool: {size: 8, reuse: 4}}, would reuse perceived scenes in
-# the training envs (train --scene-pool; docs/training_speed.md); it is not in the recipe. DummyVecEnv is the default of both tools (--vec-env): the env
+# scripts/train_seeds.sh trains over seeds. DummyVecEnv is the default of both tools (--vec-env): the env
 # is cheap, and on 2 cores it beats SubprocVecEnv.
 
 OpenADTouch-v0:

@@ -1,0 +1,369 @@
+"""Results tables generated from the raw evaluation files, so the text cannot drift from them.
+
+Every results table in the README, ``docs/results.md`` and the policy cards sits between two
+markers, ``<!-- generated: NAME -->`` and ``<!-- end generated: NAME -->``, and is written from
+the files it quotes: an evaluation's ``summary.json`` (``openad-gym evaluate --out``) or a detector
+evaluation's JSON (``openad-gym detector eval --out``).
+
+    openad-gym tables            # rewrite every generated table in README.md and docs/
+    openad-gym tables --check    # exit 1, naming each table, where the text and the files disagree
+    openad-gym policy card assets/policies/OpenADTouch-v0 [--check]   # one policy card's scores
+
+The rows of each doc table are listed here (:data:`DOC_TABLES`), each with its file; a row's
+numbers come only from that file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from openad_gym.atomic import write_json, write_text
+
+REPO = Path(__file__).resolve().parents[1]
+PERCEPTIONS = ("detector", "oracle")
+GOAL_NAMES = {"train": "training words", "synonyms": "OpenAD synonyms"}
+SCORES_BLOCK = "scores"
+"""The name of a policy card's generated block (its score table)."""
+ROUTES_BLOCK = "routes"
+"""The name of a policy card's generated appendix (every route folder's results)."""
+
+
+def begin_marker(name: str) -> str:
+    return f"<!-- generated: {name} -->"
+
+
+def end_marker(name: str) -> str:
+    return f"<!-- end generated: {name} -->"
+
+
+@dataclass(frozen=True)
+class PolicyRow:
+    """One row of a success table: a policy (markdown label) on one goal set, from one ``summary.json``."""
+
+    label: str
+    summary: str  # repo-relative path of the evaluation's summary.json
+
+
+@dataclass(frozen=True)
+class DetectorRow:
+    """One row of the detector table: a task and label set, from one ``detector eval`` JSON."""
+
+    task: str
+    labels: str
+    result: str  # repo-relative path of the evaluation's JSON
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
+    return json.loads(path.read_text())
+
+
+def overall(summary: dict[str, Any], perception: str) -> dict[str, Any] | None:
+    """The ``overall`` group of ``perception`` in an evaluation summary (None: not evaluated)."""
+    rows = [g for g in summary["groups"] if g["group"] == "overall" and g["perception"] == perception]
+    return rows[0] if rows else None
+
+
+def rate_ci(group: dict[str, Any] | None) -> str:
+    if group is None:
+        return "not run"
+    return f"{100 * group['rate']:.1f}% [{100 * group['ci_low']:.1f}, {100 * group['ci_high']:.1f}]"
+
+
+def goals_name(goals: str) -> str:
+    return GOAL_NAMES.get(goals, f"`{Path(goals).name}`")
+
+
+def policy_table(rows: list[PolicyRow], root: Path = REPO) -> str:
+    """Success with 95% Wilson intervals, shipped detector and oracle masks, per row's summary."""
+    lines = ["| policy | goals | shipped detector | oracle masks | episodes | seeds from | file |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for row in rows:
+        s = read_json(root / row.summary)
+        groups = [overall(s, p) for p in PERCEPTIONS]
+        counts = sorted({g["n"] for g in groups if g is not None})
+        if not counts:
+            raise ValueError(f"{row.summary} has no overall result for {' or '.join(PERCEPTIONS)}")
+        folder = str(Path(row.summary).parent)
+        lines.append(f"| {row.label} | {goals_name(s['meta']['goals'])} | {rate_ci(groups[0])} | {rate_ci(groups[1])} "
+                     f"| {' / '.join(map(str, counts))} | {s['meta']['seed']} | `{folder}/` |")
+    return "\n".join(lines)
+
+
+def detector_table(rows: list[DetectorRow], root: Path = REPO) -> str:
+    """OpenAD's metrics (percent) per task and label set, per row's detector evaluation."""
+    lines = ["| task | labels | mIoU | Acc | mAcc | clouds | file |", "|---|---|---:|---:|---:|---:|---|"]
+    for row in rows:
+        r = read_json(root / row.result)
+        lines.append(f"| {row.task} | {row.labels} | {100 * r['mIoU']:.2f} | {100 * r['Acc']:.2f} "
+                     f"| {100 * r['mAcc']:.2f} | {r['clouds']:,} | `{row.result}` |")
+    return "\n".join(lines)
+
+
+def heads_table(root: Path = REPO) -> str:
+    """The OpenAD head against the ZSLPC-style one in one harness (synonym mIoU, percent)."""
+    lines = ["| head | full-shape synonym mIoU | partial-view synonym mIoU | files |", "|---|---:|---:|---|"]
+    for head, label in (("openad", "OpenAD"), ("zslpc", "ZSLPC-style (`--head zslpc`, class-weighted)")):
+        files = [f"{HEAD_RESULTS}/{head}_step755_{task}_open.json" for task in ("full_shape", "partial_view")]
+        full, partial = (100 * read_json(root / f)["mIoU"] for f in files)
+        lines.append(f"| {label} | {full:.2f} | {partial:.2f} | `{HEAD_RESULTS}/{head}_step755_*_open.json` |")
+    return "\n".join(lines)
+
+
+def mask_table(rows_file: str = "bench/results/mask_quality_np2048.jsonl", root: Path = REPO) -> str:
+    """IoU of the env's predicted goal region with the truth, per goal set and label set."""
+    lines = ["| goals | detector labels | points | resets | mean IoU per episode | pooled IoU |",
+             "|---|---|---:|---:|---:|---:|"]
+    path = root / rows_file
+    if not path.is_file():
+        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
+    for line in path.read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            lines.append(f"| {goals_name(r['goal_set'])} | `{r['label_set']}` | {r['num_points']:,} | {r['resets']} "
+                         f"| {r['mean_iou']:.2f} | {r['pooled_iou']:.2f} |")
+    return "\n".join(lines)
+
+
+def speed_rows_table(rows: list[dict]) -> str:
+    """The training-loop speed table: the rows of ``bench/bench_train_loop.py`` that record their
+    provenance (commit, versions), in file order. Rows of one commit were timed in one session:
+    compare within a commit only."""
+    head = ("| commit | env | n_envs x n_steps | vec env | scene pool | env alone, steps/s (no resets) | "
+            "fresh reset, ms | train loop, steps/s (CPU) | wall steps/s | env | wrappers | policy | update |\n"
+            "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    lines = [head]
+    for r in rows:
+        prov = r.get("provenance")
+        if not prov:
+            continue
+        ms = r["ms_per_step"]
+        lines.append(
+            f"| {str(prov.get('commit'))[:7]} | {r['env']} | {r['n_envs']} x {r['n_steps']} | {r.get('vec_env', 'dummy')} "
+            f"| {r.get('scene_pool') or 'off'} | {r['env_steps_per_s_with_resets']:.0f} ({r['env_steps_per_s']:.0f}) "
+            f"| {_speed_ms(r.get('env_reset_ms_median'))} | {r['learn_steps_per_s']:.0f} "
+            f"| {r['learn_wall_steps_per_s']:.0f} | {ms['env']:.2f} | {ms['wrappers']:.2f} "
+            f"| {ms['policy+buffer+callbacks']:.2f} | {ms['update']:.2f} |")
+    return "\n".join(lines)
+
+
+def _speed_ms(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0f}"
+
+
+def speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_train_loop.jsonl") -> str:
+    path = root / rows_file
+    if not path.is_file():
+        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
+    return speed_rows_table([json.loads(line) for line in path.read_text().splitlines() if line.strip()])
+
+
+HEAD_RESULTS = "assets/detector/baseline"
+
+
+def _summary_of(folder: str, goals: str) -> str:
+    return f"{folder}/{goals}/summary.json"
+
+
+TOUCH, GRASP = "assets/policies/OpenADTouch-v0/eval", "assets/policies/OpenADGrasp-v0/eval"
+HEADLINE = [
+    PolicyRow("Touch PPO (shipped)", _summary_of(TOUCH, "train")),
+    PolicyRow("Touch PPO (shipped)", _summary_of(TOUCH, "synonyms")),
+    PolicyRow("Grasp BC (shipped)", _summary_of(GRASP, "train")),
+    PolicyRow("Grasp BC (shipped)", _summary_of(GRASP, "synonyms")),
+    PolicyRow("Touch scripted planner", "assets/baselines/OpenADTouch-v0_scripted_train/summary.json"),
+    PolicyRow("Grasp scripted planner", "assets/baselines/OpenADGrasp-v0_scripted_train/summary.json"),
+]
+BASELINES = [
+    PolicyRow("Touch ground-truth toucher (privileged: plans on the true region)",
+              "assets/baselines/OpenADTouch-v0_ground_truth_train/summary.json"),
+    PolicyRow("Grasp scripted planner under the grasp primitive (the clone's teacher; top-down only, "
+              "before the trigger gate, commit `83de906`)",
+              "assets/baselines/OpenADGrasp-v0_scripted_primitive_train/summary.json"),
+    PolicyRow("Grasp scripted planner, horizontal only (`grasp_approach=\"side\"`, commit `83de906`)",
+              "assets/baselines/OpenADGrasp-v0_scripted_wrap_grasp_side/summary.json"),
+]
+DETECTOR = [
+    DetectorRow("full shape", "closed (19 training names)", "assets/detector/eval/full_shape_closed.json"),
+    DetectorRow("full shape", "open (OpenAD synonyms, test only)", "assets/detector/eval/full_shape_open.json"),
+    DetectorRow("full shape", "closed, random z-rotation", "assets/detector/eval/full_shape_closed_rotz.json"),
+    DetectorRow("partial view", "closed (19 training names)", "assets/detector/eval/partial_view_closed.json"),
+    DetectorRow("partial view", "open (OpenAD synonyms, test only)", "assets/detector/eval/partial_view_open.json"),
+    DetectorRow("partial view", "closed, random z-rotation", "assets/detector/eval/partial_view_closed_rotz.json"),
+    DetectorRow("full shape, val split", "dev paraphrases (selection list)", "assets/detector/eval/val_full_shape_dev.json"),
+    DetectorRow("partial view, val split", "dev paraphrases (selection list)",
+                "assets/detector/eval/val_partial_view_dev.json"),
+]
+TABLES: dict[str, Callable[[Path], str]] = {
+    "headline": lambda root: policy_table(HEADLINE, root),
+    "baselines": lambda root: policy_table(BASELINES, root),
+    "detector": lambda root: detector_table(DETECTOR, root),
+    "heads": heads_table,
+    "mask_quality": lambda root: mask_table(root=root),
+    "training_speed": speed_table,
+}
+DOC_TABLES: dict[str, tuple[str, ...]] = {
+    "README.md": ("headline",),
+    "docs/results.md": ("headline", "baselines", "detector", "heads", "mask_quality"),
+    "docs/training_speed.md": ("training_speed",),
+}
+"""Which generated tables each doc holds (repo-relative paths)."""
+
+
+def replace_block(text: str, name: str, body: str, where: str) -> str:
+    """``text`` with the block ``name`` (between its markers) set to ``body``; a ValueError naming
+    ``where`` when the markers are missing or out of order."""
+    begin, end = begin_marker(name), end_marker(name)
+    pattern = re.compile(re.escape(begin) + r"\n.*?" + re.escape(end), re.S)
+    if len(pattern.findall(text)) != 1:
+        raise ValueError(f"{where} needs exactly one block {begin} ... {end} for its {name!r} table")
+    return pattern.sub(lambda _: f"{begin}\n{body}\n{end}", text)
+
+
+def sync(path: Path, blocks: dict[str, str], check: bool, rel: str) -> list[str]:
+    """Write ``blocks`` into ``path`` (or, with ``check``, only compare): the names of the stale blocks."""
+    text = path.read_text() if path.is_file() else ""
+    if not text:
+        raise FileNotFoundError(f"{rel} does not exist (it should hold the tables {', '.join(blocks)})")
+    new, stale = text, []
+    for name, body in blocks.items():
+        updated = replace_block(new, name, body, rel)
+        if updated != new:
+            stale.append(name)
+        new = updated
+    if stale and not check:
+        write_text(path, new)
+    return stale
+
+
+def sync_docs(check: bool, root: Path = REPO) -> list[str]:
+    """Every doc table of :data:`DOC_TABLES`: ``"<doc>: <table>"`` for each one stale (or rewritten)."""
+    out = []
+    for rel, names in DOC_TABLES.items():
+        stale = sync(root / rel, {n: TABLES[n](root) for n in names}, check, rel)
+        out += [f"{rel}: {n}" for n in stale]
+    return out
+
+
+# Policy cards -----------------------------------------------------------------------------------
+def card_scores(folder: Path) -> tuple[str, list[dict[str, Any]]]:
+    """A policy folder's score table (markdown) and rows, from its ``eval/<goals>/summary.json``
+    (training words, then synonyms, then any other goal set by name)."""
+    summaries = sorted(Path(folder).glob("eval/*/summary.json"),
+                       key=lambda p: (list(GOAL_NAMES).index(p.parent.name) if p.parent.name in GOAL_NAMES
+                                      else len(GOAL_NAMES), p.parent.name))
+    if not summaries:
+        raise FileNotFoundError(f"policy folder {folder} has no eval/<goals>/summary.json to make its card's "
+                                f"scores from (openad-gym evaluate --out {folder}/eval/train ...)")
+    lines = ["| goals | perception | episodes | success | 95% Wilson CI | mean length |", "|---|---|---|---|---|---|"]
+    rows = []
+    for path in summaries:
+        s = read_json(path)
+        for p in s["meta"]["perceptions"]:
+            g = overall(s, p)
+            if g is None:
+                raise ValueError(f"{path} lists perception {p!r} but has no overall result for it")
+            lines.append(f"| {s['meta']['goals']} | {p} | {g['n']} | {100 * g['rate']:.1f}% "
+                         f"| [{100 * g['ci_low']:.1f}, {100 * g['ci_high']:.1f}] | {g['mean_length']:.1f} |")
+            rows.append({"goals": s["meta"]["goals"], "perception": p,
+                         **{k: g[k] for k in ("n", "successes", "rate", "ci_low", "ci_high")}})
+    return "\n".join(lines), rows
+
+
+def _route_commit(route: Path, run: str) -> str:
+    """The commit a route's run was made at, as its files record it (or "not recorded")."""
+    for name in ("run.json", "route.json"):
+        path = route / name
+        if path.is_file():
+            info = json.loads(path.read_text())
+            sub = info.get("routes", {}).get(run, {}) if isinstance(info.get("routes"), dict) else {}
+            commit = sub.get("commit") or info.get("commit") or info.get("commit_trained")
+            if commit:
+                return f"`{str(commit).split()[0][:7]}`"
+    return "not recorded"
+
+
+def route_appendix(folder: Path) -> str:
+    """Every result a policy folder's ``routes/`` hold: each evaluation summary (a row per
+    perception) and each learning curve (its last point per seed), with the commit of its run."""
+    lines = ["| route folder | run | commit | goals | perception | success | episodes | seeds from |",
+             "|---|---|---|---|---|---:|---:|---:|"]
+    for route in sorted(p for p in (Path(folder) / "routes").glob("*") if p.is_dir()):
+        for path in sorted(route.rglob("summary.json")):
+            run = str(path.parent.relative_to(route)) if path.parent != route else "."
+            s = read_json(path)
+            top = run.split("/")[0]
+            commit = (f"`{s['meta']['provenance']['commit'][:7]}`" if "provenance" in s["meta"]
+                      else _route_commit(route, top))
+            for p in s["meta"]["perceptions"]:
+                g = overall(s, p)
+                if g is not None:
+                    lines.append(f"| `routes/{route.name}/` | {run} | {commit} | {goals_name(s['meta']['goals'])} | {p} "
+                                 f"| {rate_ci(g)} | {g['n']} | {s['meta']['seed']} |")
+        for path in sorted(route.rglob("curves.csv")):
+            last: dict[str, list[str]] = {}
+            rows = [line.split(",") for line in path.read_text().splitlines()[1:] if line.strip()]
+            for r in rows:  # route, seed, timesteps, success_rate, goals, perception, episodes, successes
+                if r[1] not in last or int(r[2]) >= int(last[r[1]][2]):
+                    last[r[1]] = r
+            for seed, r in sorted(last.items()):
+                lines.append(f"| `routes/{route.name}/` | curve, seed {seed}, at {int(r[2]):,} steps "
+                             f"| {_route_commit(route, '.')} | {goals_name(r[4])} | {r[5]} "
+                             f"| {100 * float(r[3]):.1f}% | {r[6]} | 5000 |")
+    return "\n".join(lines)
+
+
+def sync_card(folder: Path, check: bool) -> list[str]:
+    """The card's score block and ``policy.json``'s ``card.scores`` from the folder's evaluations:
+    the names of those that were stale (and, without ``check``, were rewritten)."""
+    folder = Path(folder)
+    table, rows = card_scores(folder)
+    blocks = {SCORES_BLOCK: table}
+    if (folder / "routes").is_dir():
+        blocks[ROUTES_BLOCK] = route_appendix(folder)
+    stale = [f"{folder}/card.md: {n}" for n in sync(folder / "card.md", blocks, check, f"{folder}/card.md")]
+    meta_path = folder / "policy.json"
+    meta = read_json(meta_path)
+    if meta.get("card", {}).get("scores") != rows:
+        stale.append(f"{meta_path}: card.scores")
+        if not check:
+            write_json(meta_path, {**meta, "card": {**meta.get("card", {}), "scores": rows}})
+    return stale
+
+
+# Command line -----------------------------------------------------------------------------------
+def _report(stale: list[str], check: bool, what: str) -> int:
+    if check:
+        if stale:
+            print(f"out of date with their files ({what}): " + "; ".join(stale), file=sys.stderr)
+            return 1
+        print(f"{what}: every generated table matches its files")
+        return 0
+    print(f"{what}: rewrote " + ("; ".join(stale) if stale else "nothing (all up to date)"))
+    return 0
+
+
+def _tables(args: argparse.Namespace) -> int:
+    return _report(sync_docs(args.check), args.check, "README.md and docs/")
+
+
+def _card(args: argparse.Namespace) -> int:
+    return _report(sync_card(args.folder, args.check), args.check, str(args.folder))
+
+
+def add_commands(sub: Any, policy_actions: Any) -> None:
+    """``openad-gym tables [--check]`` and ``openad-gym policy card FOLDER [--check]``."""
+    t = sub.add_parser("tables", help="write the results tables of README.md and docs/ from their raw files")
+    t.add_argument("--check", action="store_true", help="write nothing; exit 1 if a table differs from its files")
+    t.set_defaults(func=_tables)
+    c = policy_actions.add_parser("card", help="write a policy card's score table from the folder's eval/ files")
+    c.add_argument("folder", type=Path, help="policy folder (card.md, policy.json, eval/<goals>/summary.json)")
+    c.add_argument("--check", action="store_true", help="write nothing; exit 1 if the card differs from its files")
+    c.set_defaults(func=_card)
