@@ -25,13 +25,14 @@ templates (``ModelConfig.prompts``) so training and inference read labels the sa
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import tempfile
 import zipfile
 from collections import OrderedDict
-from collections.abc import Hashable, Iterable
+from collections.abc import Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -297,6 +298,26 @@ def load_text_encoder(name: str = "minilm", path: str | os.PathLike | None = Non
                       pooling: str | None = None) -> TextEncoder:
     """Load frozen text encoder ``name`` (minilm | clip | bert) from ``path`` or its default place."""
     folder = resolve_folder(name, path)
+    with _quiet_loading():
+        return _load_text_encoder(name, folder, pooling)
+
+
+@contextlib.contextmanager
+def _quiet_loading() -> Iterator[None]:
+    """transformers' "Loading weights" bar off while a (small, local) encoder loads: every
+    ``gymnasium.make`` loads one, and a vector env of 8 printed 8 bars. Restored afterwards."""
+    from transformers.utils import logging as hf_logging
+
+    was_on = hf_logging.is_progress_bar_enabled()
+    hf_logging.disable_progress_bar()
+    try:
+        yield
+    finally:
+        if was_on:
+            hf_logging.enable_progress_bar()
+
+
+def _load_text_encoder(name: str, folder: Path, pooling: str | None) -> TextEncoder:
     from transformers import AutoTokenizer
 
     try:
