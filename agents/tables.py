@@ -185,9 +185,10 @@ BASELINES = [
     PolicyRow("Touch ground-truth toucher (privileged: plans on the true region)",
               "assets/baselines/OpenADTouch-v0_ground_truth_train/summary.json"),
     PolicyRow("Grasp scripted planner under the grasp primitive (the clone's teacher; top-down only, "
-              "before the trigger gate, commit `83de906`)",
+              "before the trigger gate; measured at commit `242ad3f`)",
               "assets/baselines/OpenADGrasp-v0_scripted_primitive_train/summary.json"),
-    PolicyRow("Grasp scripted planner, horizontal only (`grasp_approach=\"side\"`, commit `83de906`)",
+    PolicyRow("Grasp scripted planner, horizontal only (`grasp_approach=\"side\"`, bodies only; measured at "
+              "commit `799b9ae`)",
               "assets/baselines/OpenADGrasp-v0_scripted_wrap_grasp_side/summary.json"),
 ]
 DETECTOR = [
