@@ -23,7 +23,6 @@ simulation's full ``MjData`` included, so mid-episode it steps on exactly as the
 
 from __future__ import annotations
 
-import functools
 import secrets
 from dataclasses import dataclass, field
 from typing import Any
@@ -537,35 +536,3 @@ class OpenADBaseEnv(gymnasium.Env):
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of the object."""
         return self.scene.object_frame()
-
-
-def _mend_passive_checker() -> None:
-    """Keep Gymnasium's env checker working after a refused first reset of these envs.
-
-    ``gymnasium.make`` wraps the env in ``PassiveEnvChecker``, which (Gymnasium 1.x) marks its
-    first reset checked *before* it calls the env; when that reset raises (a refused option, e.g.
-    an unreachable goal), it never holds the reset's observation, and its first step then fails
-    inside Gymnasium with ``cannot unpack non-iterable NoneType``, whatever the later resets. Here
-    a first reset of an OpenAD env that raised leaves the checker unchecked, so the next reset is
-    the one it checks; the error itself goes on unchanged. Other envs' checkers are left as they are.
-    """
-    checker = gymnasium.wrappers.PassiveEnvChecker
-    original = checker.reset
-    if getattr(original, "_openad_mended", False):
-        return
-
-    @functools.wraps(original)
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        first = getattr(self, "checked_reset", True) is False
-        try:
-            return original(self, seed=seed, options=options)
-        except BaseException:
-            if first and isinstance(self.unwrapped, OpenADBaseEnv):
-                self.checked_reset = False
-            raise
-
-    reset._openad_mended = True
-    checker.reset = reset
-
-
-_mend_passive_checker()

@@ -57,5 +57,9 @@ def register_all() -> None:
     for env_id, (entry_point, max_steps) in ENV_SPECS.items():
         if env_id in gymnasium.registry:
             continue
+        # No PassiveEnvChecker: it marks its first reset checked before calling the env, so a refused
+        # first reset (an unreachable goal) broke every later step; tests/test_env.py runs
+        # Gymnasium's full check_env on both envs instead.
         gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps,
-                           vector_entry_point=VECTOR_ENTRY_POINTS[env_id], kwargs=dict(ENV_DEFAULTS[env_id]))
+                           vector_entry_point=VECTOR_ENTRY_POINTS[env_id], kwargs=dict(ENV_DEFAULTS[env_id]),
+                           disable_env_checker=True)

@@ -141,30 +141,25 @@ def test_bad_input_is_a_clear_error():
 
 
 @pytest.mark.parametrize("env_id", ["OpenADTouch-v0", "OpenADGrasp-v0"])
-def test_refused_first_reset_leaves_the_env_checker_working(env_id):
-    """Gymnasium's PassiveEnvChecker marks its first reset checked before calling the env: a refused
-    first reset used to break every later step (``cannot unpack non-iterable NoneType``)."""
+def test_a_refused_first_reset_leaves_the_env_working(env_id):
+    """The ids register without Gymnasium's PassiveEnvChecker (it marks its first reset checked
+    before calling the env, so a refused first reset broke every later step); check_env above
+    checks the envs in full instead."""
     from gymnasium.wrappers import PassiveEnvChecker
 
     bad = {"category": "Hat", "goal": "wear"}  # unreachable for Touch, no Grasp goal
-    bare = make(env_id, disable_env_checker=True)
-    with pytest.raises(ValueError) as bare_err:
-        bare.reset(seed=0, options=bad)
-    bare.close()
     env = make(env_id)
-    checker = env
-    while not isinstance(checker, PassiveEnvChecker):
-        checker = checker.env
-    for _ in range(2):  # refused twice in a row: the same message as without the checker
-        with pytest.raises(ValueError) as err:
+    wrapper = env
+    while wrapper is not env.unwrapped:
+        assert not isinstance(wrapper, PassiveEnvChecker)
+        wrapper = wrapper.env
+    for _ in range(2):  # refused twice in a row, by name
+        with pytest.raises(ValueError, match="wear"):
             env.reset(seed=0, options=bad)
-        assert str(err.value) == str(bare_err.value)
     obs, info = env.reset(seed=0)
-    assert checker.checked_reset and checker._previous_data is not None  # this reset was the checked one
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
         assert env.observation_space.contains(obs) and np.isfinite(reward)
-    assert checker.checked_step
     env.close()
 
 
