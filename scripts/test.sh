@@ -3,9 +3,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=${OMP_NUM_THREADS:-2} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
+# One test process per core (pytest-xdist), one torch thread each; tests that share a resource (a
+# local Ray) carry an xdist_group mark and run in one process. PYTEST_WORKERS=0 runs them in one.
+export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 status=0
-.venv/bin/python -m pytest --durations=25 "$@" || status=$?
+.venv/bin/python -m pytest -n "${PYTEST_WORKERS:-2}" --dist loadgroup --durations=25 "$@" || status=$?
 # tests/test_rllib.py needs RLlib, which lives in .venv-rllib (scripts/setup.sh); the main venv
 # skips it. It runs there next, unless the arguments name test files (then they say what runs).
 named=0

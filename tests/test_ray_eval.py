@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'openad-gym[ray]')")
+pytestmark = pytest.mark.xdist_group("ray")  # one local Ray per module: its tests share a worker
 
 from openad_gym.agents import ray_eval  # noqa: E402
 from openad_gym.agents.envs import make_env  # noqa: E402
