@@ -123,3 +123,14 @@ def test_speed_rows_without_provenance_are_left_out():
     out = tables.speed_rows_table([row, {**row, "provenance": {"commit": "abcdef123"}}])
     assert out.count("| OpenADTouch-v0 |") == 1 and "| abcdef1 |" in out and "| off |" in out
     assert "| 270 (500) | - |" in out  # no reset timing in this row
+
+
+def test_the_readmes_python_examples_run(capsys):
+    text = (REPO / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert len(blocks) == 2
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README's examples
+    assert "grab" in capsys.readouterr().out  # the first example prints the goal it drew
+    assert namespace["env"].unwrapped.env_id == "OpenADGrasp-v0" and namespace["obs"] is not None
