@@ -1,6 +1,6 @@
 """Results tables generated from the raw evaluation files, so the text cannot drift from them.
 
-Every results table in the README, ``docs/results.md`` and the policy cards sits between two
+Every results table in the README, ``docs/``, ``bench/README.md`` and the policy cards sits between two
 markers, ``<!-- generated: NAME -->`` and ``<!-- end generated: NAME -->``, and is written from
 the files it quotes: an evaluation's ``summary.json`` (``openad-gym evaluate --out``) or a detector
 evaluation's JSON (``openad-gym detector eval --out``).
@@ -165,6 +165,39 @@ def speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_train_l
     return speed_rows_table([json.loads(line) for line in path.read_text().splitlines() if line.strip()])
 
 
+def env_speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_env.jsonl") -> str:
+    """Env steps/s per obs mode, detector and oracle, against Fetch timed in the same run: the last
+    run of ``bench/bench_env.py`` per perception (a run is a Fetch row, then its obs modes)."""
+    path = root / rows_file
+    if not path.is_file():
+        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
+    runs: dict[str, tuple[dict, dict[str, dict]]] = {}
+    fetch: dict | None = None
+    for line in path.read_text().splitlines():
+        if not line.startswith("{"):  # blank lines and the runs' "=== <perception> <time>" headers
+            continue
+        r = json.loads(line)
+        if r["obs_mode"] == "fetch":
+            fetch = r
+        elif fetch is not None:
+            if runs.get(r["perception"], (None,))[0] is not fetch:
+                runs[r["perception"]] = (fetch, {})
+            runs[r["perception"]][1][r["obs_mode"]] = r
+    if not all(p in runs for p in PERCEPTIONS):
+        raise ValueError(f"{rows_file} needs a run of each perception ({', '.join(PERCEPTIONS)}) after a Fetch row")
+    lines = ["| obs mode | detector steps/s (x Fetch) | reset median, detector | oracle steps/s (x Fetch) "
+             "| reset median, oracle |", "|---|---:|---:|---:|---:|"]
+    for mode in runs["detector"][1]:
+        cells = []
+        for p in PERCEPTIONS:
+            r = runs[p][1][mode]
+            cells.append(f"{r['steps_per_s']:,.0f} ({r['x_fetch']['steps_per_s']:.2f}x) | {r['reset_ms_median']:.1f} ms")
+        lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+    fetch_cells = " | ".join(f"{runs[p][0]['steps_per_s']:,.0f} | {runs[p][0]['reset_ms_median']:.1f} ms" for p in PERCEPTIONS)
+    lines.append(f"| `FetchPickAndPlace-v4`, timed in each run | {fetch_cells} |")
+    return "\n".join(lines)
+
+
 HEAD_RESULTS = "assets/detector/baseline"
 
 
@@ -209,11 +242,13 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "heads": heads_table,
     "mask_quality": lambda root: mask_table(root=root),
     "training_speed": speed_table,
+    "env_speed": env_speed_table,
 }
 DOC_TABLES: dict[str, tuple[str, ...]] = {
     "README.md": ("headline",),
     "docs/results.md": ("headline", "baselines", "detector", "heads", "mask_quality"),
     "docs/training_speed.md": ("training_speed",),
+    "bench/README.md": ("env_speed",),
 }
 """Which generated tables each doc holds (repo-relative paths)."""
 
@@ -352,7 +387,7 @@ def _report(stale: list[str], check: bool, what: str) -> int:
 
 
 def _tables(args: argparse.Namespace) -> int:
-    return _report(sync_docs(args.check), args.check, "README.md and docs/")
+    return _report(sync_docs(args.check), args.check, "README.md, docs/ and bench/README.md")
 
 
 def _card(args: argparse.Namespace) -> int:
@@ -361,7 +396,7 @@ def _card(args: argparse.Namespace) -> int:
 
 def add_commands(sub: Any, policy_actions: Any) -> None:
     """``openad-gym tables [--check]`` and ``openad-gym policy card FOLDER [--check]``."""
-    t = sub.add_parser("tables", help="write the results tables of README.md and docs/ from their raw files")
+    t = sub.add_parser("tables", help="write the results tables of README.md, docs/ and bench/README.md from their raw files")
     t.add_argument("--check", action="store_true", help="write nothing; exit 1 if a table differs from its files")
     t.set_defaults(func=_tables)
     c = policy_actions.add_parser("card", help="write a policy card's score table from the folder's eval/ files")
