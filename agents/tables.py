@@ -344,14 +344,15 @@ def route_appendix(folder: Path) -> str:
                     lines.append(f"| `routes/{route.name}/` | {run} | {commit} | {goals_name(s['meta']['goals'])} | {p} "
                                  f"| {rate_ci(g)} | {g['n']} | {s['meta']['seed']} |")
         for path in sorted(route.rglob("curves.csv")):
-            last: dict[str, list[str]] = {}
+            last: dict[tuple[str, str], list[str]] = {}
             rows = [line.split(",") for line in path.read_text().splitlines()[1:] if line.strip()]
             for r in rows:  # route, seed, timesteps, success_rate, goals, perception, episodes, successes
-                if r[1] not in last or int(r[2]) >= int(last[r[1]][2]):
-                    last[r[1]] = r
-            for seed, r in sorted(last.items()):
-                lines.append(f"| `routes/{route.name}/` | curve, seed {seed}, at {int(r[2]):,} steps "
-                             f"| {_route_commit(route, '.')} | {goals_name(r[4])} | {r[5]} "
+                key = (r[0], r[1])
+                if key not in last or int(r[2]) >= int(last[key][2]):
+                    last[key] = r
+            for (name, seed), r in sorted(last.items()):
+                lines.append(f"| `routes/{route.name}/` | curve {name}, seed {seed}, at {int(r[2]):,} steps "
+                             f"| {_route_commit(route, name)} | {goals_name(r[4])} | {r[5]} "
                              f"| {100 * float(r[3]):.1f}% | {r[6]} | 5000 |")
     return "\n".join(lines)
 
