@@ -59,10 +59,19 @@ class DetectorRow:
     result: str  # repo-relative path of the evaluation's JSON
 
 
-def read_json(path: Path) -> dict[str, Any]:
+def _results_text(path: Path) -> str:
     if not path.is_file():
         raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
-    return json.loads(path.read_text())
+    return path.read_text()
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    return json.loads(_results_text(path))
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The JSON rows of a bench's JSONL output (other lines, such as a run's header, skipped)."""
+    return [json.loads(line) for line in _results_text(path).splitlines() if line.startswith("{")]
 
 
 def overall(summary: dict[str, Any], perception: str) -> dict[str, Any] | None:
@@ -121,14 +130,9 @@ def mask_table(rows_file: str = "bench/results/mask_quality_np2048.jsonl", root:
     """IoU of the env's predicted goal region with the truth, per goal set and label set."""
     lines = ["| goals | detector labels | points | resets | mean IoU per episode | pooled IoU |",
              "|---|---|---:|---:|---:|---:|"]
-    path = root / rows_file
-    if not path.is_file():
-        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
-    for line in path.read_text().splitlines():
-        if line.strip():
-            r = json.loads(line)
-            lines.append(f"| {goals_name(r['goal_set'])} | `{r['label_set']}` | {r['num_points']:,} | {r['resets']} "
-                         f"| {r['mean_iou']:.2f} | {r['pooled_iou']:.2f} |")
+    for r in read_rows(root / rows_file):
+        lines.append(f"| {goals_name(r['goal_set'])} | `{r['label_set']}` | {r['num_points']:,} | {r['resets']} "
+                     f"| {r['mean_iou']:.2f} | {r['pooled_iou']:.2f} |")
     return "\n".join(lines)
 
 
@@ -159,24 +163,15 @@ def _speed_ms(value: float | None) -> str:
 
 
 def speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_train_loop.jsonl") -> str:
-    path = root / rows_file
-    if not path.is_file():
-        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
-    return speed_rows_table([json.loads(line) for line in path.read_text().splitlines() if line.strip()])
+    return speed_rows_table(read_rows(root / rows_file))
 
 
 def env_speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_env.jsonl") -> str:
     """Env steps/s per obs mode, detector and oracle, against Fetch timed in the same run: the last
     run of ``bench/bench_env.py`` per perception (a run is a Fetch row, then its obs modes)."""
-    path = root / rows_file
-    if not path.is_file():
-        raise FileNotFoundError(f"results file {path} does not exist (a generated table quotes it)")
     runs: dict[str, tuple[dict, dict[str, dict]]] = {}
     fetch: dict | None = None
-    for line in path.read_text().splitlines():
-        if not line.startswith("{"):  # blank lines and the runs' "=== <perception> <time>" headers
-            continue
-        r = json.loads(line)
+    for r in read_rows(root / rows_file):
         if r["obs_mode"] == "fetch":
             fetch = r
         elif fetch is not None:
