@@ -324,6 +324,7 @@ def _route_commit(route: Path, run: str) -> str:
 def route_appendix(folder: Path) -> str:
     """Every result a policy folder's ``routes/`` hold: each evaluation summary (a row per
     perception) and each learning curve (its last point per seed), with the commit of its run."""
+    from openad_gym.agents.curves import read_curve_rows  # SB3 comes with it: only cards with curves pay
     lines = ["| route folder | run | commit | goals | perception | success | episodes | seeds from |",
              "|---|---|---|---|---|---:|---:|---:|"]
     for route in sorted(p for p in (Path(folder) / "routes").glob("*") if p.is_dir()):
@@ -339,16 +340,15 @@ def route_appendix(folder: Path) -> str:
                     lines.append(f"| `routes/{route.name}/` | {run} | {commit} | {goals_name(s['meta']['goals'])} | {p} "
                                  f"| {rate_ci(g)} | {g['n']} | {s['meta']['seed']} |")
         for path in sorted(route.rglob("curves.csv")):
-            last: dict[tuple[str, str], list[str]] = {}
-            rows = [line.split(",") for line in path.read_text().splitlines()[1:] if line.strip()]
-            for r in rows:  # route, seed, timesteps, success_rate, goals, perception, episodes, successes
-                key = (r[0], r[1])
-                if key not in last or int(r[2]) >= int(last[key][2]):
+            last: dict[tuple[str, int], dict[str, Any]] = {}
+            for r in read_curve_rows(path):
+                key = (r["route"], r["seed"])
+                if key not in last or r["timesteps"] >= last[key]["timesteps"]:
                     last[key] = r
             for (name, seed), r in sorted(last.items()):
-                lines.append(f"| `routes/{route.name}/` | curve {name}, seed {seed}, at {int(r[2]):,} steps "
-                             f"| {_route_commit(route, name)} | {goals_name(r[4])} | {r[5]} "
-                             f"| {100 * float(r[3]):.1f}% | {r[6]} | 5000 |")
+                lines.append(f"| `routes/{route.name}/` | curve {name}, seed {seed}, at {r['timesteps']:,} steps "
+                             f"| {_route_commit(route, name)} | {goals_name(r['goals'])} | {r['perception']} "
+                             f"| {100 * r['success_rate']:.1f}% | {r['episodes']} | 5000 |")
     return "\n".join(lines)
 
 
