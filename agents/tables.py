@@ -324,7 +324,7 @@ def _route_commit(route: Path, run: str) -> str:
 def route_appendix(folder: Path) -> str:
     """Every result a policy folder's ``routes/`` hold: each evaluation summary (a row per
     perception) and each learning curve (its last point per seed), with the commit of its run."""
-    from openad_gym.agents.curves import read_curve_rows  # SB3 comes with it: only cards with curves pay
+    from openad_gym.agents.curves import read_curve_rows  # imported here: it brings SB3 with it
     lines = ["| route folder | run | commit | goals | perception | success | episodes | seeds from |",
              "|---|---|---|---|---|---:|---:|---:|"]
     for route in sorted(p for p in (Path(folder) / "routes").glob("*") if p.is_dir()):
