@@ -10,7 +10,13 @@ ablation). Each step, the action mapping (:class:`~openad_gym.envs.control.EndEf
 turns the action into a tool-centre target and runs the mink controller for one 20 Hz control
 period; the contacts are read and scored with the object library's labelling function; the
 observation step (:class:`~openad_gym.envs.observations.EnvObserver`) builds the obs.
-Subclasses (the tasks) say what success and reward are.
+
+A task (envs/touch.py, envs/grasp.py) fills in the hooks, as ManiSkill's tasks do:
+:meth:`~OpenADBaseEnv.evaluate` returns the facts of a control period as a dict (``"success"``
+and the task's quantities, which go into ``info``), once per period; :meth:`~OpenADBaseEnv.reward`
+reads them (and the facts the step began from); :meth:`~OpenADBaseEnv._get_obs_extra` adds the
+task's observation entries, whose spaces :meth:`~OpenADBaseEnv._obs_extra_space` gives once, at
+construction; :meth:`~OpenADBaseEnv._update_plan` runs after the view is settled for the step.
 
 Keywords (all ``gymnasium.make`` keywords go to :class:`~openad_gym.envs.config.EnvConfig`): see its fields;
 a task's own defaults (``envs/registration.py: ENV_DEFAULTS``, the Grasp primitive) come under the
@@ -114,6 +120,18 @@ class _SimState:
 
 
 @dataclass(frozen=True)
+class Period:
+    """One control period as evaluated: the finger contacts and the task's facts (``evaluate()``)."""
+
+    contacts: Contacts
+    facts: dict[str, Any]
+
+    @property
+    def success(self) -> bool:
+        return bool(self.facts["success"])
+
+
+@dataclass(frozen=True)
 class PendingReset:
     """A reset stopped before the detector (:meth:`OpenADBaseEnv.begin_reset`)."""
 
@@ -179,9 +197,6 @@ class OpenADBaseEnv(gymnasium.Env):
         table_centre = np.array([*self.scene_cfg.table_center, self.scene_cfg.table_top_z])
         self.observer = EnvObserver(self.obs_cfg, table_centre, cfg.depth_backend, cfg.depth_noise)
         self.obs_builder = self.observer.builder
-        self.observation_space = self.observer.space
-        if cfg.command_obs:
-            self.observation_space = spaces.Dict({**self.observation_space.spaces, **command_space()})
         if cfg.control_mode == GRASP_PRIMITIVE and not self.has_grasp_primitive:
             raise ValueError(f"control_mode {GRASP_PRIMITIVE!r} is for OpenADGrasp-v0 only; "
                              f"use one of {CONTROL_MODES[:2]}")
@@ -193,12 +208,14 @@ class OpenADBaseEnv(gymnasium.Env):
         self.control = EndEffectorControl(cfg, self.scene_cfg)
         self.controller = self.control.controller
         self.action_space = spaces.Box(-1.0, 1.0, self.control.shape, dtype=np.float32)
+        self.observation_space = spaces.Dict({**self.observer.space.spaces, **self._obs_extra_space()})
         self.failures = FailureCheck(self.scene_cfg)
         self.episode: Episode | None = None
         self.view: AffordanceView | None = None
         self.region: RegionSummary | None = None
         self._reader: ContactReader | None = None
         self._last_obs: dict[str, np.ndarray] | None = None
+        self._period: Period | None = None  # the last evaluated control period
         self._steps = 0
         self._n_perceptions = 0
         self._resets = 0
@@ -353,10 +370,11 @@ class OpenADBaseEnv(gymnasium.Env):
         self._steps = 0
         self.failures.reset(scene)
         self._reset_task()
-        contacts = self._read_contacts()
-        obs = self._observation(contacts)
+        self._period = self._evaluate_period()
+        self._update_plan(view_changed=True)
+        obs = self._observation(self._period.contacts)
         self._last_obs = obs
-        info = self._info(contacts, success=False, failure=None)
+        info = self._info(self._period, success=False, failure=None)
         if self._resets % memory.TRIM_EVERY_RESETS == 0:
             trim_heap()  # earlier episodes' models and data are gone: give their memory back (openad_gym/memory.py)
         self._resets += 1
@@ -416,7 +434,7 @@ class OpenADBaseEnv(gymnasium.Env):
         return self._step_checked(self.control.check(action))
 
     def _step_checked(self, a: np.ndarray):
-        """One env step of a checked action (tasks with their own primitive override this)."""
+        """One env step of a checked action (the Grasp task's primitive overrides this)."""
         self.control.apply(self.scene, a)
         self._steps += 1
         return self._finish_step(self.failures.check(self.scene))
@@ -429,31 +447,40 @@ class OpenADBaseEnv(gymnasium.Env):
             raise RuntimeError("the episode has ended (terminated, or truncated by a failure); call reset() "
                                "before step()")
 
-    def _finish_step(self, failure: str | None, evaluated: tuple[Contacts, bool, float] | None = None):
-        """The step's outcome once the sim has run: contacts, success, reward, re-perception, obs.
+    def _evaluate_period(self) -> Period:
+        """Read the contacts and evaluate the control period that just ran (once per period)."""
+        contacts = self._read_contacts()
+        return Period(contacts, self.evaluate(contacts))
 
-        ``evaluated``: the contacts, success and reward of this control period when the caller
-        already evaluated it (the Grasp primitive), so the task's trackers tick once a period.
+    def _finish_step(self, failure: str | None, period: Period | None = None):
+        """The step's outcome once the sim has run: evaluation, reward, re-perception, plan, obs.
+
+        ``period``: the last control period when the caller already evaluated it (a grasp
+        primitive that succeeded), so the task's trackers tick once a period. An unstable
+        simulation scores nothing: reward 0, the last observation and facts, no success.
         """
+        before = self._period
         if failure == "unstable_simulation":
-            contacts = Contacts()
+            period = Period(Contacts(), {**before.facts, "success": False})
             obs = {k: np.array(v, copy=True) for k, v in self._last_obs.items()}  # never share arrays
-            success, reward = False, 0.0
+            reward = 0.0
         else:
-            if evaluated is None:
-                contacts = self._read_contacts()
-                success, reward = self._evaluate(contacts)
-            else:
-                contacts, success, reward = evaluated
+            if period is None:
+                period = self._evaluate_period()
             obj_pos, obj_mat = self.scene.object_frame()
-            if moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle):
+            moved = moved_since(self.view, obj_pos, obj_mat, self.cfg.reperceive_distance, self.cfg.reperceive_angle)
+            if moved:
                 self._perceive()
-            obs = self._observation(contacts, obj_pos, obj_mat)
+            self._update_plan(view_changed=moved)
+            obs = self._observation(period.contacts, obj_pos, obj_mat)
             self._last_obs = obs
+            reward = self.reward(period.facts, before.facts)
+        self._period = period
+        success = period.success
         terminated = bool(success and self.cfg.terminate_on_success)
         truncated = failure is not None
         self._ended = terminated or truncated
-        info = self._info(contacts, success, failure)
+        info = self._info(period, success, failure)
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
@@ -480,12 +507,11 @@ class OpenADBaseEnv(gymnasium.Env):
             pads[np.unique(contacts.finger)] = 1.0
         obs = self.observer.observe(self.scene, pads, obj_pos, obj_mat, ep.centre_local, ep.goal_embedding,
                                     self.view, self.region, self.np_random)
-        if self.cfg.command_obs:
-            obs.update(command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat))
+        obs.update(self._get_obs_extra(obj_pos, obj_mat))
         return obs
 
-    def _info(self, contacts: Contacts, success: bool, failure: str | None) -> dict:
-        ep = self.episode
+    def _info(self, period: Period, success: bool, failure: str | None) -> dict:
+        ep, contacts = self.episode, period.contacts
         return {
             "is_success": bool(success),
             "category": ep.category,
@@ -499,19 +525,34 @@ class OpenADBaseEnv(gymnasium.Env):
             "object_visible": bool(self.view.visible),
             "goal_reachable": bool(len(ep.reachable) > 0),
             "goal_observable": self._observable,  # judged at reset
-            **self._task_info(),
+            **{k: v for k, v in period.facts.items() if k != "success"},
         }
 
     # Task hooks ----------------------------------------------------------------------------------
     def _reset_task(self) -> None:
-        """Reset the task's own state (called at the end of reset)."""
+        """Reset the task's own state (called at the end of reset, before the first evaluation)."""
 
-    def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
-        """(success, reward) of the current control period; called once per period."""
+    def evaluate(self, contacts: Contacts) -> dict[str, Any]:
+        """The facts of the control period that just ran: ``"success"`` and the task's quantities
+        (all but ``"success"`` go into ``info``). Called once per control period."""
         raise NotImplementedError
 
-    def _task_info(self) -> dict:
-        return {}
+    def reward(self, facts: dict[str, Any], before: dict[str, Any]) -> float:
+        """The step's reward from its last period's ``facts`` (and ``before``: those the step began from)."""
+        raise NotImplementedError
+
+    def _obs_extra_space(self) -> dict[str, spaces.Space]:
+        """The spaces of :meth:`_get_obs_extra`'s entries (read once, at construction)."""
+        return command_space() if self.cfg.command_obs else {}
+
+    def _get_obs_extra(self, obj_pos: np.ndarray, obj_mat: np.ndarray) -> dict[str, np.ndarray]:
+        """Observation entries beyond the observer's: ``tcp_command``, and a task's own."""
+        if not self.cfg.command_obs:
+            return {}
+        return command_entry(self.control.target, self.scene.tcp_pos, self.scene.tcp_mat)
+
+    def _update_plan(self, view_changed: bool) -> None:
+        """Plan on the view once it is settled for the step (reset: ``view_changed``)."""
 
     # Rendering ---------------------------------------------------------------------------------
     def render(self):

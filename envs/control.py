@@ -8,11 +8,20 @@ entry maps -1 .. +1 to fully open .. closed (the primitive mode keeps it open: t
 closes). One control period is the mink IK controller's joint targets held for ``n_substeps``
 physics steps (:meth:`EndEffectorControl.drive`).
 
+The grasp primitive (``control_mode="pd_ee_delta_pos_yaw_grasp"``) is the same move-and-turn plus
+one scripted motion, :meth:`EndEffectorControl.grasp` (:class:`GraspPrimitive`): close where the
+tool is, lift, hold; on a failure open and rise. The task decides when a trigger is honoured and
+evaluates each control period of it (envs/grasp.py).
+
 :class:`FailureCheck` ends an episode early (truncation) on an unstable simulation or an object
 off the table.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -30,6 +39,47 @@ SIDE_HOME_YAW = -0.4
 beside the placement area, so the wrist (behind the tool centre along the approach) never
 passes over the object on the way in. The iiwa holds a horizontal tool there, and at 0.6-0.8 m
 out, not at the top-down home (0.55, 0, 0.35) nor high up close to its base (static IK)."""
+
+
+@dataclass(frozen=True)
+class GraspPrimitive:
+    """The scripted close-lift-hold of one grasp trigger, in control periods."""
+
+    close_steps: int = 8      # periods (0.4 s) to close on the object
+    lift: float = 0.08        # m the tool centre rises
+    lift_steps: int = 10      # periods of the lift
+    hold_steps: int = 14      # periods it may hold after the lift (success needs 10)
+    release_steps: int = 6    # periods to open and rise after a failed grasp
+    squeeze: float = 0.02     # m the held opening is commanded inside the width the pads closed to
+    # (the scripted planner under the primitive, detector, 100 episodes from seed 5000: 0.006 m 50%,
+    # 0.02 m 65%; 60 from seed 1000: 0.006 46.7%, 0.012 48.3%, 0.02 53.3%; a shut command, 0.085,
+    # let a bottle's neck slip out of the pads in tests/test_grasp.py)
+
+    def targets(self, start: np.ndarray) -> list[np.ndarray]:
+        """Tool-centre targets (world) of the close, lift and hold from ``start``."""
+        up = np.array([0.0, 0.0, self.lift])
+        return ([start] * self.close_steps
+                + [start + up * (k + 1) / self.lift_steps for k in range(self.lift_steps)]
+                + [start + up] * self.hold_steps)
+
+
+class Evaluated(Protocol):
+    """What the task's evaluation of a control period gives the primitive (envs/base.py: ``Period``)."""
+
+    @property
+    def success(self) -> bool: ...
+
+
+@dataclass(frozen=True)
+class GraspRun:
+    """How a grasp primitive ended: where it started (world), the evaluated ``period`` that
+    succeeded (None: no success), the failure that stopped it, and whether it opened and rose
+    again (a failed grasp)."""
+
+    start: np.ndarray
+    period: Evaluated | None
+    failure: str | None
+    released: bool
 
 
 def action_size(control_mode: str, grasp_approach: str = "top") -> int:
@@ -101,6 +151,29 @@ class EndEffectorControl:
                     self.yaw_target = yaw = scene.tcp_yaw()
         opening = MAX_OPENING if self.control_mode == GRASP_PRIMITIVE else MAX_OPENING * (1.0 - a[-1]) / 2.0
         self.drive(scene, self.target, yaw, opening)
+
+    def grasp(self, scene: Scene, failures: "FailureCheck", evaluate: Callable[[], Evaluated],
+              primitive: GraspPrimitive) -> GraspRun:
+        """Close, lift and hold where the tool is; ``evaluate()`` judges each period (a success
+        ends the grasp there). Without a success the gripper opens and rises, and
+        the commanded target is where the tool then is."""
+        start = scene.tcp_pos
+        failure, opening = None, 0.0
+        for k, target in enumerate(primitive.targets(start)):
+            if k == primitive.close_steps:  # from now on squeeze a little inside the closed width
+                opening = max(scene.gripper.opening(scene.data) - primitive.squeeze, 0.0)
+            self.drive(scene, target, None, opening)  # yaw free: the gripper keeps the yaw it came with
+            failure = failures.check(scene)
+            if failure is not None:
+                return GraspRun(start, None, failure, released=False)
+            period = evaluate()
+            if period.success:
+                return GraspRun(start, period, None, released=False)
+        up = start + np.array([0.0, 0.0, primitive.lift])
+        for _ in range(primitive.release_steps):
+            self.drive(scene, up, None, MAX_OPENING)
+        self.target = scene.tcp_pos
+        return GraspRun(start, None, failures.check(scene), released=True)
 
     def drive(self, scene: Scene, target: np.ndarray, yaw: float | None, opening: float) -> None:
         """One control period toward a tool-centre target (world), yaw and gripper opening (m).

@@ -1,7 +1,7 @@
 """The grasp proposal: a grasp planned on the perceived, scored cloud, for the observation.
 
 With ``grasp_proposal=True`` (OpenADGrasp-v0's default, ``envs/registration.py: ENV_DEFAULTS``)
-the Grasp observation carries the grasp :func:`~openad_gym.control.grasp_planner.plan_grasp`
+the Grasp observation carries the grasp :func:`~openad_gym.control.view_planner.plan_on_view`
 finds on what the env perceived: the detector's scores (or the ground truth under
 ``perception="oracle"``) on the camera's cloud, its unseen back filled in by mirroring
 (:func:`~openad_gym.control.grasp_planner.complete_by_symmetry`). It reads nothing the policy
@@ -26,7 +26,7 @@ millimetres that separate "there" from "almost there" in a sliver of its range; 
 millimetres span the whole range of tanh, in the action's own axes.
 
 The plan is made in the object frame whenever the view changes (reset, re-perception) and again
-after a failed grasp, away from the grasp centres already tried (``exclude``), so the policy is
+after a failed grasp, away from the grasp centres already tried (``TriedGrasps``), so the policy is
 offered another grasp, as the scripted baseline's retry is. A policy may follow it, correct it or
 ignore it: the action is the same ``pd_ee_delta_pos_yaw_grasp`` move-turn-trigger.
 """
@@ -38,16 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from openad_gym.control.grasp_planner import (GRASP_DEPTHS, GraspPlan, choose_approach, complete_by_symmetry,
-                                            plan_grasp, plan_side_grasp)
+from openad_gym.control.grasp_planner import GRASP_DEPTHS
 from openad_gym.control.robot import MAX_OPENING
+from openad_gym.control.view_planner import ScoredView, TriedGrasps, plan_on_view
 from openad_gym.envs.observations import BIG
 from openad_gym.transforms import object_to_world
 
-PROPOSAL_YAWS = 8
-"""Yaws the planner tries, evenly over half a turn about the tool's yaw at planning time."""
-RETRY_EXCLUSION = 0.02
-"""m (horizontally) a new proposal keeps from the grasp centres already tried this episode."""
+ROBOT_BASE_XY = np.zeros(2)
+"""World (x, y) of the iiwa's base: a horizontal grasp's approaches are judged from it."""
 NEAR_SCALE = 0.01
 """m: ``grasp_near``'s offset entries are ``tanh((proposal - commanded target) / NEAR_SCALE)``, world axes."""
 NEAR_YAW = 0.1
@@ -130,45 +128,19 @@ class GraspProposal:
 
 def propose_grasp(points: np.ndarray, scores: np.ndarray, obj_pos: np.ndarray, obj_mat: np.ndarray,
                   centre_local: np.ndarray, camera_pos: np.ndarray, table_z: float, tcp_yaw: float,
-                  tried: list[np.ndarray] | None = None, seed: int = 0,
-                  depths: tuple[float, ...] = GRASP_DEPTHS, approach: str = "top",
-                  base_xy: np.ndarray | None = None) -> GraspProposal:
-    """Plan a grasp on a scored cloud (object frame ``points``, their goal ``scores``).
-
-    ``centre_local``: the object's bounding-box centre (object frame), the mirror plane's anchor;
-    ``tried``: world positions of the grasps already tried (kept ``RETRY_EXCLUSION`` away from);
-    ``depths``: the heights below a part's top tried (:data:`~openad_gym.control.grasp_planner.GRASP_DEPTHS`);
-    ``approach``: the env's ``grasp_approach``: ``"top"`` plans top-down only, ``"side"``
-    horizontally only (approaches judged from the robot base at ``base_xy``, world), ``"auto"``
-    both, then :func:`~openad_gym.control.grasp_planner.choose_approach` (the scripted planner's rule).
-    """
+                  tried: TriedGrasps | None = None, approach: str = "top", base_xy: np.ndarray = ROBOT_BASE_XY,
+                  depths: tuple[float, ...] = GRASP_DEPTHS) -> GraspProposal:
+    """The proposal on a scored cloud (object frame ``points``, their goal ``scores``): the world
+    view handed to :func:`~openad_gym.control.view_planner.plan_on_view`, the plan taken back to
+    the object frame. ``centre_local``: the object's bounding-box centre (object frame); ``tried``:
+    the world tool-centre positions of the grasps already tried (None: none); ``base_xy``: the
+    robot base (world x, y)."""
     world = object_to_world(np.asarray(points, dtype=float), obj_pos, obj_mat)
-    scores = np.asarray(scores, dtype=float)
     centre = obj_pos + obj_mat @ np.asarray(centre_local, dtype=float)
-    full, full_scores = complete_by_symmetry(world, scores, centre, centre - np.asarray(camera_pos, dtype=float))
-    plan = None
-    if approach != "side":
-        yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PROPOSAL_YAWS, endpoint=False)
-        plan = plan_grasp(full, full_scores, table_z, yaws, n_seen=len(world), seed=seed,
-                          exclude=list(tried) if tried else None, exclusion=RETRY_EXCLUSION, depths=depths)
-    if approach != "top":
-        if base_xy is None:
-            raise ValueError(f"propose_grasp: approach {approach!r} needs base_xy, the robot base (world x, y)")
-        side = _side_plan(full, full_scores, table_z, np.asarray(base_xy, dtype=float), tried)
-        plan = side if plan is None else choose_approach(full, full_scores, len(world), plan, side)
+    view = ScoredView(world, np.asarray(scores, dtype=float), centre, np.asarray(camera_pos, dtype=float),
+                      float(table_z), np.asarray(base_xy, dtype=float))
+    plan = plan_on_view(view, tcp_yaw, tried or TriedGrasps(), approach=approach, depths=depths).chosen
     local = obj_mat.T @ (np.asarray(plan.centre, dtype=float) - obj_pos)
     yaw = plan.yaw - yaw_of(obj_mat)
     return GraspProposal(local, full_turn(yaw) if plan.side else half_turn(yaw), float(plan.width),
                          float(plan.region_score), bool(plan.feasible), bool(plan.side))
-
-
-def _side_plan(points: np.ndarray, scores: np.ndarray, table_z: float, base_xy: np.ndarray,
-               tried: list[np.ndarray] | None) -> GraspPlan:
-    """The horizontal plan; after a failed grasp near it, 1.5 cm higher or lower (as the scripted planner retries)."""
-    plan = plan_side_grasp(points, scores, table_z, base_xy)
-    if tried:
-        gaps = np.linalg.norm(np.asarray(tried, dtype=float) - plan.centre, axis=1)
-        if gaps.min() < RETRY_EXCLUSION:
-            lift = np.array([0.0, 0.0, 0.015 * (-1) ** len(tried)])
-            plan = GraspPlan(plan.centre + lift, plan.yaw, plan.width, plan.region_score, plan.feasible, side=True)
-    return plan

@@ -23,7 +23,7 @@ Sparse: 1 on a success step, 0 otherwise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Any
 
 from openad_gym.envs.success import LIFT_HEIGHT
 
@@ -39,45 +39,25 @@ def check_reward_mode(mode: str) -> str:
     return mode
 
 
-@dataclass
-class TouchTerms:
-    """The quantities a Touch reward is made of (``distance`` and ``displacement`` are reported in ``info`` as ``distance`` and ``object_shift``)."""
-
-    distance: float  # nearer fingertip to the nearest ground-truth region point (m)
-    displacement: float  # object shift from its resting place (m)
-    success: bool
-
-
-def touch_reward(mode: str, t: TouchTerms) -> float:
-    """Touch reward for one step."""
+def touch_reward(mode: str, facts: dict[str, Any]) -> float:
+    """Touch reward for one step from its facts (``OpenADTouchEnv.evaluate``)."""
     if mode == "sparse":
-        return float(t.success)
-    return -t.distance - PUSH_PENALTY * max(t.displacement - 0.01, 0.0) + (SUCCESS_BONUS if t.success else 0.0)
+        return float(facts["success"])
+    return (-facts["distance"] - PUSH_PENALTY * max(facts["object_shift"] - 0.01, 0.0)
+            + (SUCCESS_BONUS if facts["success"] else 0.0))
 
 
-@dataclass
-class GraspTerms:
-    """The quantities a Grasp reward is made of."""
-
-    distance: float  # tool centre to the nearest ground-truth region point (m)
-    pads_touching: int  # pads (0-2) with a contact in the goal region
-    grasped: bool  # both pads on the object in the goal region
-    height_gain: float  # object rise above its resting height (m)
-    holding: bool  # lifted grasp this step
-    success: bool
-
-
-def grasp_reward(mode: str, t: GraspTerms) -> float:
-    """Grasp reward for one step (see the module doc for the stages)."""
+def grasp_reward(mode: str, facts: dict[str, Any]) -> float:
+    """Grasp reward for one step from its facts (``OpenADGraspEnv.evaluate``; the stages: module doc)."""
     if mode == "sparse":
-        return float(t.success)
-    reward = 1.0 - math.tanh(10.0 * t.distance)
-    reward += 0.5 * min(t.pads_touching, 2)
-    if t.grasped:
-        reward += 1.0 + 2.0 * min(max(t.height_gain, 0.0) / LIFT_HEIGHT, 1.0)
-    if t.holding:
+        return float(facts["success"])
+    reward = 1.0 - math.tanh(10.0 * facts["distance"])
+    reward += 0.5 * min(facts["pads_touching"], 2)
+    if facts["grasped"]:
+        reward += 1.0 + 2.0 * min(max(facts["height_gain"], 0.0) / LIFT_HEIGHT, 1.0)
+    if facts["holding"]:
         reward += HOLD_BONUS
-    if t.success:
+    if facts["success"]:
         reward += SUCCESS_BONUS
     return reward
 

@@ -7,11 +7,13 @@ fingertip distance to the ground-truth region, a push penalty, +10 on success (e
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from openad_gym.envs.base import OpenADBaseEnv
 from openad_gym.envs.registration import TOUCH_ID
-from openad_gym.envs.rewards import TouchTerms, touch_reward
+from openad_gym.envs.rewards import touch_reward
 from openad_gym.envs.success import Contacts, touch_success
 from openad_gym.transforms import world_to_object
 
@@ -21,24 +23,18 @@ class OpenADTouchEnv(OpenADBaseEnv):
 
     env_id = TOUCH_ID
 
-    def _reset_task(self) -> None:
-        self._terms: TouchTerms | None = None
-
     def fingertip_distance(self) -> float:
         """Distance (m) from the nearer fingertip to the ground-truth goal region."""
         pos, mat = self.scene.object_frame()
         tips = world_to_object(self.scene.fingertips(), pos, mat)
         return self.episode.truth.distance_many(tips)
 
-    def _evaluate(self, contacts: Contacts) -> tuple[bool, float]:
-        success = touch_success(contacts)
+    def evaluate(self, contacts: Contacts) -> dict[str, Any]:
+        """``success``, ``distance`` (nearer fingertip to the region, m) and ``object_shift`` (m the
+        object moved on the table from where it rested)."""
         pos = self.scene.data.xpos[self.scene.object_body_id]
-        shift = float(np.linalg.norm(pos[:2] - self.episode.rest_pos[:2]))
-        self._terms = TouchTerms(distance=self.fingertip_distance(), displacement=shift, success=success)
-        return success, touch_reward(self.cfg.reward_mode, self._terms)
+        return {"success": touch_success(contacts), "distance": self.fingertip_distance(),
+                "object_shift": float(np.linalg.norm(pos[:2] - self.episode.rest_pos[:2]))}
 
-    def _task_info(self) -> dict:
-        t = self._terms
-        if t is None:
-            return {"distance": self.fingertip_distance(), "object_shift": 0.0}
-        return {"distance": t.distance, "object_shift": t.displacement}
+    def reward(self, facts: dict[str, Any], before: dict[str, Any]) -> float:
+        return touch_reward(self.cfg.reward_mode, facts)

@@ -100,7 +100,7 @@ def test_a_failed_grasp_moves_the_next_proposal_away():
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True, grasp_approach="top")
     base = env.unwrapped
     obs, info = follow(env, hover=0.06)  # over the proposal, but 6 cm too high: the gate ignores the trigger
-    assert not info["is_success"] and info["grasp_attempts"] == 0 and not base._tried
+    assert not info["is_success"] and info["grasp_attempts"] == 0 and not base.tried
     # down to 1.9 cm above the part's perceived top under the pads: the gate's margin takes it, the pads
     # (1.75 cm half height) close over it and fail
     scene = base.scene
@@ -115,7 +115,7 @@ def test_a_failed_grasp_moves_the_next_proposal_away():
             break
     obs, r, term, trunc, info = env.step(np.array([0, 0, 0, 0, 1.0], dtype=np.float32))
     assert not info["is_success"] and info["grasp_attempts"] == 1
-    tried = base._tried[0]
+    tried = base.tried.centres[0]
     pos, mat = base.object_pose()
     after = pos + mat @ base.proposal.centre
     assert np.linalg.norm(after[:2] - tried[:2]) >= 0.02
@@ -186,9 +186,10 @@ def test_under_auto_a_body_gets_a_horizontal_proposal_and_a_cap_a_top_down_one()
     env.close()
 
 
-def test_a_horizontal_proposal_needs_the_robot_base():
-    from openad_gym.envs.grasp_proposal import propose_grasp
+def test_an_unknown_approach_is_refused_by_name():
+    from openad_gym.control.view_planner import ScoredView, TriedGrasps, plan_on_view
 
     pts = np.random.default_rng(0).normal(size=(64, 3)) * 0.02
-    with pytest.raises(ValueError, match="approach 'auto' needs base_xy"):
-        propose_grasp(pts, np.ones(64), np.zeros(3), np.eye(3), np.zeros(3), np.ones(3), 0.0, 0.0, approach="auto")
+    view = ScoredView(pts, np.ones(64), np.zeros(3), np.ones(3), 0.0, np.zeros(2))
+    with pytest.raises(ValueError, match="unknown approach 'diagonal'"):
+        plan_on_view(view, 0.0, TriedGrasps(), approach="diagonal")

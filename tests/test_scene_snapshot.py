@@ -48,7 +48,7 @@ def test_a_replayed_scene_is_its_first_episode_again_bit_for_bit(env_id):
     env.close()
 
 
-def test_a_replay_does_not_perceive_or_plan_again(monkeypatch):
+def test_a_replay_does_not_perceive_again_and_plans_the_same_proposal(monkeypatch):
     env = gym.make("OpenADGrasp-v0", perception="oracle")
     env.reset(seed=3)
     snap = env.unwrapped.scene_snapshot
@@ -66,10 +66,14 @@ def test_a_replay_does_not_perceive_or_plan_again(monkeypatch):
 
     monkeypatch.setattr(perceiver, "prepare", counted_prepare)
     monkeypatch.setattr(grasp_module, "propose_grasp", counted_propose)
+    first = env.unwrapped.proposal
     env.reset(options={"scene": snap})
-    assert calls == {"perceive": 0, "plan": 0}
+    assert calls == {"perceive": 0, "plan": 1}  # planned once, on the view as it was
+    again = env.unwrapped.proposal
+    np.testing.assert_array_equal(again.centre, first.centre)
+    assert (again.yaw, again.width, again.side) == (first.yaw, first.width, first.side)
     env.reset(seed=4)
-    assert calls["perceive"] >= 1 and calls["plan"] == 1
+    assert calls["perceive"] >= 1 and calls["plan"] == 2
     env.close()
 
 
