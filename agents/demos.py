@@ -22,8 +22,8 @@ seed, :data:`DEMO_SEED`, keeps demonstrations off the evaluation seeds this proj
 reset seed whenever the two plans draw the same goal and category there (59 of the 200 training
 word episodes from seed 1000 were, for a 1,200-episode dataset from seed 0).
 
-The recorded actions are the scripted planner's (:class:`~openad_gym.agents.scripted.ScriptedPolicy`,
-which reads the observation's cloud). Only successful episodes are kept unless ``keep_all``. The dataset is written to a hidden temporary folder beside its final place and moved there
+The recorded actions are the scripted planner's (:func:`~openad_gym.agents.scripted.scripted_policy`,
+which plans on the env's perceived view). Only successful episodes are kept unless ``keep_all``. The dataset is written to a hidden temporary folder beside its final place and moved there
 at the end: an interrupted or failed collection leaves no dataset (and an existing one, with
 ``overwrite``, is left as it was). Nothing here opens a network connection (no Minari remote).
 
@@ -60,7 +60,7 @@ DATA_FORMATS = ("arrow", "parquet", "hdf5")
 """Minari's storage formats: Arrow IPC (the default here), Parquet (smaller), HDF5 (needs h5py)."""
 DEMO_SEED = 10_000
 """Default first reset seed of a collection: above every evaluation seed range used here."""
-ALGORITHM_NAME = "openad-gym scripted planner (openad_gym.agents.scripted.ScriptedPolicy)"
+ALGORITHM_NAME = "openad-gym scripted planner (openad_gym.agents.scripted.scripted_policy)"
 
 
 def require_minari() -> Any:

@@ -151,9 +151,9 @@ def make_policy(spec: str, env: gym.Env, env_id: str, seed: int = 0, force: bool
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec == "scripted":
-        from openad_gym.agents.scripted import ScriptedPolicy
+        from openad_gym.agents.scripted import scripted_policy
 
-        return ScriptedPolicy(env_id)
+        return scripted_policy(env_id)
     if spec == "ground-truth":  # Touch's privileged teacher: reads the true region, not the observation
         from openad_gym.agents.privileged import GroundTruthTouchPolicy
 

@@ -23,7 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gymnasium as gym  # noqa: E402
 
 import openad_gym  # noqa: E402,F401
-from openad_gym.agents.scripted import ScriptedPolicy  # noqa: E402
+from openad_gym.agents.scripted_grasp import ScriptedGraspPolicy  # noqa: E402
 from openad_gym.provenance import provenance  # noqa: E402
 
 ENV = "OpenADGrasp-v0"
@@ -35,9 +35,9 @@ def run(category: str, episodes: int, seed: int, perception: str, env_kwargs: di
     rows = []
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i, options={"category": category})
-        policy = ScriptedPolicy(ENV)
+        policy = ScriptedGraspPolicy()
         policy.reset(env, obs, info)
-        plan = policy.last_plans["chosen"]
+        plan = policy.plan.chosen
         steps, done = 0, False
         while not done:
             obs, _, term, trunc, info = env.step(policy.act(obs))

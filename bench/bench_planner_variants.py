@@ -7,6 +7,8 @@ Each variant is a :class:`~openad_gym.agents.scripted.ScriptedConfig` (the grasp
 below a part's top, the width preference, the lift speed) run by ``openad-gym evaluate``'s own
 loop under ``control_mode="pd_ee_delta_pos_yaw"`` on the same planned episodes (validation seeds
 5000+, off the reported 1000+ / 2000+). One JSON line per variant is appended to ``--out``.
+The results file also holds the ``before`` variant (rank the part nearest 3 cm wide first, not the
+narrowest: oracle 73.5% against 75.0%); its ``snug_width`` option was removed after commit 464de59.
 """
 
 from __future__ import annotations
@@ -21,19 +23,19 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from openad_gym.agents.evaluate import EvalSettings, evaluate  # noqa: E402
-from openad_gym.agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
+from openad_gym.agents.scripted import ScriptedConfig  # noqa: E402
+from openad_gym.agents.scripted_grasp import ScriptedGraspPolicy  # noqa: E402
 
 ENV = "OpenADGrasp-v0"
 VARIANTS: dict[str, dict] = {
-    "before": {"grasp_depths": (0.012, 0.024), "snug_width": 0.03},        # before the narrowest-part change
-    "narrowest": {"grasp_depths": (0.012, 0.024), "snug_width": None},
-    "shallow8": {"grasp_depths": (0.008, 0.012, 0.024), "snug_width": None},
-    "shallow6": {"grasp_depths": (0.006, 0.012, 0.024), "snug_width": None},  # before the above-the-top height
-    "shallow8_mid18": {"grasp_depths": (0.008, 0.012, 0.018, 0.024), "snug_width": None},
-    "above6": {"grasp_depths": (-0.006, 0.006, 0.012, 0.024), "snug_width": None},  # the planner now (defaults)
-    "above10": {"grasp_depths": (-0.010, 0.006, 0.012, 0.024), "snug_width": None},
-    "above2": {"grasp_depths": (-0.002, 0.006, 0.012, 0.024), "snug_width": None},
-    "narrowest_slow_lift": {"grasp_depths": (0.012, 0.024), "snug_width": None, "lift_speed": 0.25},
+    "narrowest": {"grasp_depths": (0.012, 0.024)},
+    "shallow8": {"grasp_depths": (0.008, 0.012, 0.024)},
+    "shallow6": {"grasp_depths": (0.006, 0.012, 0.024)},  # before the above-the-top height
+    "shallow8_mid18": {"grasp_depths": (0.008, 0.012, 0.018, 0.024)},
+    "above6": {"grasp_depths": (-0.006, 0.006, 0.012, 0.024)},  # the planner now (defaults)
+    "above10": {"grasp_depths": (-0.010, 0.006, 0.012, 0.024)},
+    "above2": {"grasp_depths": (-0.002, 0.006, 0.012, 0.024)},
+    "narrowest_slow_lift": {"grasp_depths": (0.012, 0.024), "lift_speed": 0.25},
 }
 
 
@@ -42,7 +44,7 @@ def run(name: str, episodes: int, seed: int, perception: str) -> dict:
     result = evaluate(EvalSettings(env_id=ENV, policy="scripted", goals="train", episodes=episodes, seed=seed,
                                    perceptions=(perception,), env_kwargs={"control_mode": "pd_ee_delta_pos_yaw"},
                                    progress_bar=True),
-                      policy_factory=lambda env: ScriptedPolicy(ENV, ScriptedConfig(**settings)))
+                      policy_factory=lambda env: ScriptedGraspPolicy(ScriptedConfig(**settings)))
     ok = sum(r.success for r in result.records)
     fails = Counter(f"{r.goal}/{r.category}" for r in result.records if not r.success)
     return {"variant": name, "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()},

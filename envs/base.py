@@ -50,6 +50,7 @@ from openad_gym.envs.config import CONTROL_MODES, GRASP_PRIMITIVE, EnvConfig
 from openad_gym.envs.control import EndEffectorControl, FailureCheck
 from openad_gym.envs.goals import UNREACHABLE, Goal
 from openad_gym.envs.ground_truth import GroundTruthRegion
+from openad_gym.envs.perceived_scene import PerceivedScene, place_view
 from openad_gym.envs.observations import (
     EnvObserver,
     ObservationConfig,
@@ -60,7 +61,7 @@ from openad_gym.envs.observations import (
 from openad_gym.envs.registration import ENV_DEFAULTS
 from openad_gym.envs.rendering import RENDER_MODES, EnvRenderer
 from openad_gym.envs.sampler import EpisodeDraw, EpisodeSampler, check_options
-from openad_gym.envs.scene import Scene, SceneConfig
+from openad_gym.envs.scene import ROBOT_BASE_XY, Scene, SceneConfig
 from openad_gym.envs.success import ContactReader, Contacts
 from openad_gym.envs.zoom import capture_object
 from openad_gym import memory
@@ -577,3 +578,16 @@ class OpenADBaseEnv(gymnasium.Env):
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of the object."""
         return self.scene.object_frame()
+
+    def perceived_scene(self) -> PerceivedScene:
+        """The current view placed at the object's pose, in the observation's frame: the one
+        privileged read of the scripted policies (envs/perceived_scene.py)."""
+        if self.episode is None:
+            raise RuntimeError("call reset() before perceived_scene()")
+        pos, mat = self.scene.object_frame()
+        return place_view(self.view, pos, mat, self.episode.centre_local, self.scene_cfg.camera_pos,
+                          self.scene_cfg.table_top_z, ROBOT_BASE_XY, self.observer.builder.table_centre)
+
+    def tool_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tool centre (observation frame) and the tool's rotation (columns: its axes in the world)."""
+        return self.scene.tcp_pos - self.observer.builder.table_centre, self.scene.tcp_mat

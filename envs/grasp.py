@@ -46,9 +46,10 @@ from openad_gym.envs.base import GRASP_PRIMITIVE, OpenADBaseEnv
 from openad_gym.envs.control import GraspPrimitive
 from openad_gym.envs.goals import GRASP_UNREACHABLE
 from openad_gym.envs.grasp_gate import TriggerGate
-from openad_gym.envs.grasp_proposal import (ROBOT_BASE_XY, GraspProposal, near_entry, near_space, proposal_space,
+from openad_gym.envs.grasp_proposal import (GraspProposal, near_entry, near_space, proposal_space,
                                            propose_grasp, side_space)
 from openad_gym.envs.registration import GRASP_ID
+from openad_gym.envs.scene import ROBOT_BASE_XY
 from openad_gym.envs.rewards import grasp_primitive_reward, grasp_reward
 from openad_gym.envs.success import Contacts, GraspTracker, pads_in_region_count
 from openad_gym.transforms import world_to_object

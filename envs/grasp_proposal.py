@@ -42,10 +42,9 @@ from openad_gym.control.grasp_planner import GRASP_DEPTHS
 from openad_gym.control.robot import MAX_OPENING
 from openad_gym.control.view_planner import ScoredView, TriedGrasps, plan_on_view
 from openad_gym.envs.observations import BIG
+from openad_gym.envs.scene import ROBOT_BASE_XY
 from openad_gym.transforms import object_to_world
 
-ROBOT_BASE_XY = np.zeros(2)
-"""World (x, y) of the iiwa's base: a horizontal grasp's approaches are judged from it."""
 NEAR_SCALE = 0.01
 """m: ``grasp_near``'s offset entries are ``tanh((proposal - commanded target) / NEAR_SCALE)``, world axes."""
 NEAR_YAW = 0.1

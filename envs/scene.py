@@ -34,6 +34,9 @@ from openad_gym.objects.base import ObjectInstance
 from openad_gym.objects.mjcf import add_object
 from openad_gym.transforms import look_at_quat, tool_yaw, yaw_quat
 
+ROBOT_BASE_XY = np.zeros(2)
+"""World (x, y) of the iiwa's base: a horizontal grasp's approaches are judged from it."""
+
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object/free"  # add_object's freejoint name; geoms are "object/<part name>"
 TABLE_GEOM = "table_top"

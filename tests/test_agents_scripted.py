@@ -1,8 +1,13 @@
-"""The scripted baseline's geometry: frames, target choice, phase sequence."""
+"""The scripted baselines: frames, target choice, phase sequences, retries, the env they need."""
 
+import gymnasium as gym
 import numpy as np
+import pytest
 
-from openad_gym.agents.scripted import ScriptedPolicy, gripper_to_world, pick_target
+import openad_gym  # noqa: F401
+from openad_gym.agents.scripted import gripper_to_world, pick_target, scripted_policy
+from openad_gym.agents.scripted_grasp import ScriptedGraspPolicy
+from openad_gym.agents.scripted_touch import ScriptedTouchPolicy
 from conftest import ToyTouchEnv
 
 
@@ -22,30 +27,58 @@ def test_target_is_a_good_region_point_nearest_the_centroid():
     np.testing.assert_allclose(pick_target(obs), [0.02, 0, 0])  # 0.01 scores too low
 
 
-def test_grasp_phases_run_in_order():
-    env = ToyTouchEnv(perception="oracle")
-    pol = ScriptedPolicy("OpenADGrasp-v0")
+def test_the_factory_gives_each_task_its_policy_and_refuses_another_env_by_name():
+    assert isinstance(scripted_policy("OpenADGrasp-v0"), ScriptedGraspPolicy)
+    assert isinstance(scripted_policy("OpenADTouch-v0"), ScriptedTouchPolicy)
+    with pytest.raises(ValueError, match="no scripted baseline for env 'CartPole-v1'"):
+        scripted_policy("CartPole-v1")
+    toy = ToyTouchEnv(perception="oracle")
+    obs, info = toy.reset(seed=0)
+    with pytest.raises(TypeError, match="ToyTouchEnv is not one"):
+        ScriptedTouchPolicy().reset(toy, obs, info)
+
+
+def test_grasp_phases_run_in_order_with_the_gripper_in_the_action():
+    env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=512, control_mode="pd_ee_delta_pos",
+                   grasp_approach="top", command_obs=False, grasp_proposal=False, proposal_near=False)
+    pol = ScriptedGraspPolicy()
     obs, info = env.reset(seed=0)
     pol.reset(env, obs, info)
+    assert pol.target_yaw is None and not pol.side  # no yaw rate in the action: the tool keeps its yaw
     phases = []
-    for _ in range(80):
+    for _ in range(120):
         action = pol.act(obs)
-        phases.append(pol.phase)
-        obs, *_ = env.step(action)
+        phases.append(pol.phase.name)
         assert action.shape == (4,) and np.all(np.abs(action) <= 1)
+        obs, r, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
     order = list(dict.fromkeys(phases))
-    assert order == ["approach", "descend", "close", "lift"]
-    assert obs["gripper"][0] == 0.0  # closed by the end (+1 closes, as in the real envs)
+    assert order[:4] == ["approach", "descend", "close", "lift"]
+    assert obs["gripper"][0] < 0.5  # closed on the part (+1 closes)
+    env.close()
+
+
+def test_the_touch_policy_plans_on_the_perceived_view_and_presses_in():
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=512)
+    pol = ScriptedTouchPolicy()
+    obs, info = env.reset(seed=0)
+    pol.reset(env, obs, info)
+    scene = env.unwrapped.perceived_scene()
+    assert scene.plannable
+    assert np.min(np.linalg.norm(scene.points - pol.target, axis=1)) < 1e-9  # a perceived point
+    for _ in range(100):
+        obs, r, term, trunc, info = env.step(pol.act(obs))
+        if term or trunc:
+            break
+    assert pol.phase.name == "press" and info["is_success"]
+    env.close()
 
 
 def test_auto_approach_grasps_a_body_from_the_side_and_a_cap_from_above():
-    import gymnasium as gym
-
-    import openad_gym  # noqa: F401
-
     env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=512, control_mode="pd_ee_delta_pos_yaw",
                    grasp_approach="auto")
-    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol = ScriptedGraspPolicy()
     chosen = {}
     for goal in ("wrap_grasp", "openable"):
         obs, info = env.reset(seed=1, options={"category": "Bottle", "goal": goal, "object_pose": (0.6, 0.0, 0.0)})
@@ -57,9 +90,6 @@ def test_auto_approach_grasps_a_body_from_the_side_and_a_cap_from_above():
 
 
 def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_retried_elsewhere():
-    import gymnasium as gym
-
-    import openad_gym  # noqa: F401
     from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes
     from openad_gym.envs.sampler import plan_options
 
@@ -67,7 +97,7 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
                    grasp_approach="top")
     plan = plan_episodes(load_goals("train"), env_categories(env), 11, 1000, env_task_affordances(env))[10]
     obs, info = env.reset(seed=plan.seed, options=plan_options(plan))  # the first grasp fails
-    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol = ScriptedGraspPolicy()
     pol.reset(env, obs, info)
     triggers, centres = 0, []
     for _ in range(200):
@@ -85,16 +115,12 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
 
 
 def test_after_a_failed_horizontal_grasp_the_tool_backs_out_without_knocking_the_body():
-    import gymnasium as gym
-
-    import openad_gym  # noqa: F401
-
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="auto",
                    goal_set=[("wrap_grasp", "wrap_grasp")])
     obs, info = env.reset(seed=3004, options={"category": "Vase"})  # its first neck grasp slips
     base = env.unwrapped
     rest = base.scene.data.xpos[base.scene.object_body_id].copy()
-    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol = ScriptedGraspPolicy()
     pol.reset(env, obs, info)
     assert pol.side
     failed_at, moved, axes = None, [], []
@@ -103,11 +129,11 @@ def test_after_a_failed_horizontal_grasp_the_tool_backs_out_without_knocking_the
         if failed_at is None and info["grasp_attempts"] == 1:
             failed_at = t
         if failed_at is not None:
-            if info["grasp_attempts"] > 1 or term or trunc:
+            if (t > failed_at and pol.back_out is None) or term or trunc:  # out: the next approach begins
                 break
             moved.append(np.linalg.norm(base.scene.data.xpos[base.scene.object_body_id] - rest))
             axes.append(base.scene.data.site_xmat[base.scene.tcp_site_id].reshape(3, 3)[2, 2])
     assert failed_at is not None and not info["is_success"]
-    assert len(moved) > 5 and max(moved) < 0.01  # the vase still stands where it stood
-    assert max(abs(a) for a in axes[:5]) < 0.1  # the tool stays horizontal while it backs out
+    assert len(moved) >= 2 and max(moved) < 0.01  # the vase still stands where it stood
+    assert max(abs(a) for a in axes) < 0.1  # the tool stays horizontal while it backs out
     env.close()

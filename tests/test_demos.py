@@ -13,7 +13,7 @@ minari = pytest.importorskip("minari")
 from openad_gym.agents.demos import (CollectSettings, collect, dataset_env, episode_metadata,  # noqa: E402
                                      load_demos, record_episode)
 from openad_gym.agents.evaluate import env_categories, env_task_affordances, load_goals, plan_episodes  # noqa: E402
-from openad_gym.agents.scripted import ScriptedPolicy  # noqa: E402
+from openad_gym.agents.scripted_touch import ScriptedTouchPolicy  # noqa: E402
 from openad_gym.cli import main  # noqa: E402
 from openad_gym.envs.sampler import plan_options  # noqa: E402
 
@@ -36,7 +36,7 @@ def test_demos_default_to_seeds_off_the_evaluation_seeds():
 def _rerun(episodes: int = EPISODES, seed: int = 0):
     """What the env and the planner produce on the collection's seeds, recorded independently."""
     env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="oracle")
-    policy = ScriptedPolicy(ENV)
+    policy = ScriptedTouchPolicy()
     plans = plan_episodes(load_goals("train"), env_categories(env), episodes, seed, env_task_affordances(env))
     eps = [(plan, record_episode(env, policy, plan.seed, plan_options(plan))) for plan in plans]
     env.close()
@@ -105,11 +105,11 @@ def test_an_existing_dataset_is_refused_without_overwrite_and_kept_when_interrup
     with pytest.raises(FileExistsError, match="already exists.*--overwrite"):
         collect(_settings(root))
 
-    class Interrupting(ScriptedPolicy):
+    class Interrupting(ScriptedTouchPolicy):
         """The planner, stopped by Ctrl-C in the second episode."""
 
-        def __init__(self, env_id: str):
-            super().__init__(env_id)
+        def __init__(self):
+            super().__init__()
             self.calls = 0
 
         def act(self, obs):
@@ -119,11 +119,11 @@ def test_an_existing_dataset_is_refused_without_overwrite_and_kept_when_interrup
             return super().act(obs)
 
     before = sorted(p.relative_to(root) for p in root.rglob("*"))
-    result = collect(_settings(root, overwrite=True), policy_factory=lambda env: Interrupting(ENV))
+    result = collect(_settings(root, overwrite=True), policy_factory=lambda env: Interrupting())
     assert result.interrupted and result.path is None and result.tried == 1
     assert sorted(p.relative_to(root) for p in root.rglob("*")) == before  # no temp folder, old data intact
     assert load_demos(ID, root).total_episodes == EPISODES
-    fresh = collect(_settings(tmp_path / "new"), policy_factory=lambda env: Interrupting(ENV))
+    fresh = collect(_settings(tmp_path / "new"), policy_factory=lambda env: Interrupting())
     assert fresh.interrupted and not (tmp_path / "new" / ID).exists()
     assert not [p for p in (tmp_path / "new").rglob("*") if p.name.endswith(".tmp")]
 
@@ -133,7 +133,7 @@ def test_depth_observations_keep_the_affordance_mask_losslessly(tmp_path):
     ds = load_demos(ID, tmp_path)
     ep, meta = ds[0], episode_metadata(ds)[0]
     env = gym.make(ENV, obs_mode="depth", reward_mode="dense", perception="oracle")
-    rec = record_episode(env, ScriptedPolicy(ENV), meta["seed"], meta["options"])
+    rec = record_episode(env, ScriptedTouchPolicy(), meta["seed"], meta["options"])
     env.close()
     assert ep.observations["affordance_mask"].dtype == np.uint8 and ep.observations["affordance_mask"].any()
     for key in ("affordance_mask", "depth"):  # images are stored as arrays, not JPEG

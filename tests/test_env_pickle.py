@@ -87,13 +87,13 @@ def test_touch_copy_mid_episode_steps_on_as_the_original(kw):
 
 
 def test_grasp_copy_runs_the_primitive_as_the_original():
-    from openad_gym.agents.scripted import ScriptedPolicy
+    from openad_gym.agents.scripted_grasp import ScriptedGraspPolicy
 
     # the registered defaults but a top-down gripper; the planner brings the open pads to its grasp
     env = gym.make("OpenADGrasp-v0", **ORACLE, grasp_approach="top")
     assert env.unwrapped.cfg.control_mode == "pd_ee_delta_pos_yaw_grasp"
     obs, info = env.reset(seed=2)
-    planner = ScriptedPolicy("OpenADGrasp-v0")
+    planner = ScriptedGraspPolicy()
     planner.reset(env, obs, info)
     for _ in range(150):
         action = np.asarray(planner.act(obs), np.float32)

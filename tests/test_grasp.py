@@ -165,7 +165,7 @@ def test_ik_reaches_a_horizontal_tool_pose():
 
 
 def test_side_grasp_of_a_bottle_body_lifts_it():
-    from openad_gym.agents.scripted import ScriptedPolicy
+    from openad_gym.agents.scripted_grasp import ScriptedGraspPolicy
 
     env = gym.make("OpenADGrasp-v0", perception="oracle", num_points=512, control_mode="pd_ee_delta_pos_yaw",
                    grasp_approach="side")
@@ -173,7 +173,7 @@ def test_side_grasp_of_a_bottle_body_lifts_it():
     base = env.unwrapped
     rot = base.scene.data.site_xmat[base.scene.tcp_site_id].reshape(3, 3)
     assert abs(rot[2, 2]) < 0.05  # the tool starts horizontal
-    pol = ScriptedPolicy("OpenADGrasp-v0")
+    pol = ScriptedGraspPolicy()
     pol.reset(env, obs, info)
     assert pol.side
     gains, success = [], False

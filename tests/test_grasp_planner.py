@@ -170,7 +170,7 @@ def ring_cloud(radius=0.05, wall=0.004, height=0.10, n=6000, seed=0):
     return np.column_stack([r * np.cos(a), r * np.sin(a), z])
 
 
-def test_a_rim_is_pinched_across_its_wall_high_on_it_unless_a_snug_width_is_asked_for():
+def test_a_rim_is_pinched_across_its_wall_high_on_it():
     pts = ring_cloud()
     scores = (pts[:, 2] > 0.07).astype(float)  # the top 3 cm: the rim
     yaws = np.linspace(-np.pi / 2, np.pi / 2, 8, endpoint=False)
@@ -182,8 +182,6 @@ def test_a_rim_is_pinched_across_its_wall_high_on_it_unless_a_snug_width_is_aske
     assert abs(plan.centre[2] - (0.10 + 0.006)) < 0.002        # the highest height: pads on the rim alone
     deep = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, depths=(0.024,))
     assert abs(deep.centre[2] - (0.10 - 0.024)) < 0.002
-    snug = plan_grasp(pts, scores, table_z=0.0, yaws=yaws, snug_width=0.03)
-    assert snug.feasible and abs(snug.width - 0.03) < abs(plan.width - 0.03)
 
 
 def bowl_cloud(rim=0.08, base=0.045, height=0.06, wall=0.004, n=8000, seed=0):

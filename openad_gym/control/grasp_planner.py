@@ -146,15 +146,14 @@ def complete_by_symmetry(points: np.ndarray, scores: np.ndarray, centre: np.ndar
 def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.ndarray,
                max_candidates: int = 48, seed: int = 0, n_seen: int | None = None,
                geom: GripperGeometry = GripperGeometry(), exclude: list[np.ndarray] | None = None,
-               exclusion: float = 0.02, depths: tuple[float, ...] = GRASP_DEPTHS,
-               snug_width: float | None = None) -> GraspPlan:
+               exclusion: float = 0.02, depths: tuple[float, ...] = GRASP_DEPTHS) -> GraspPlan:
     """The best top-down grasp on the region of a scored cloud (world frame), over ``yaws``.
 
     Grasp centres are drawn from the first ``n_seen`` points (the ones the camera saw; the rest,
     e.g. a mirrored back, only count as obstacles and as part width). Centres within
     ``exclusion`` (m, horizontally) of a point of ``exclude`` (grasps already tried) are skipped.
     Heights: ``depths`` below the part's top. Ranking: region contacts first, then the narrowest
-    part (``snug_width=None``) or the part nearest ``snug_width`` m wide, then the highest grasp.
+    part, then the highest grasp.
     """
     points = np.asarray(points, dtype=float)
     scores = np.asarray(scores, dtype=float)
@@ -179,9 +178,9 @@ def plan_grasp(points: np.ndarray, scores: np.ndarray, table_z: float, yaws: np.
                 if not plan.feasible:
                     continue
                 # region contacts first, then the narrowest part (a wall pinched across, not a
-                # span; validation oracle 73.5% -> 75.0% against preferring 3 cm), then height
-                snug = -plan.width if snug_width is None else -abs(plan.width - snug_width)
-                key = (plan.region_score, snug, z)
+                # span; validation oracle 73.5% -> 75.0% against preferring 3 cm wide parts,
+                # bench/results/planner_variants.jsonl "before"), then height
+                key = (plan.region_score, -plan.width, z)
                 if key > best_key:
                     best, best_key = plan, key
     if best is None:  # nothing feasible: go for the best region point itself

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from openad_gym.control.grasp_planner import (GRASP_DEPTHS, GraspPlan, choose_approach, complete_by_symmetry,
-                                            plan_grasp, plan_side_grasp)
+from openad_gym.control.grasp_planner import (GRASP_DEPTHS, TALL_REGION, GraspPlan, choose_approach,
+                                            complete_by_symmetry, plan_grasp, plan_side_grasp)
 
 APPROACHES = ("top", "side", "auto")
 PLAN_YAWS = 8
@@ -73,9 +73,12 @@ class ViewPlan:
 
 
 def plan_on_view(view: ScoredView, tcp_yaw: float, tried: TriedGrasps, approach: str = "top",
-                 depths: tuple[float, ...] = GRASP_DEPTHS, seed: int = 0) -> ViewPlan:
+                 depths: tuple[float, ...] = GRASP_DEPTHS, turn: bool = True, tall_region: float = TALL_REGION,
+                 seed: int = 0) -> ViewPlan:
     """Plan a grasp on ``view`` away from ``tried``: top-down (``approach="top"``), horizontal
-    (``"side"``) or whichever :func:`choose_approach` prefers (``"auto"``)."""
+    (``"side"``) or whichever :func:`choose_approach` prefers (``"auto"``, a region
+    ``tall_region`` m tall being a body). ``turn=False``: the tool keeps its yaw (an action
+    without a yaw rate), so the top-down planner tries ``tcp_yaw`` alone."""
     if approach not in APPROACHES:
         raise ValueError(f"plan_on_view: unknown approach {approach!r}; use one of {APPROACHES}")
     points = np.asarray(view.points, dtype=float)
@@ -83,7 +86,7 @@ def plan_on_view(view: ScoredView, tcp_yaw: float, tried: TriedGrasps, approach:
     full, full_scores = complete_by_symmetry(points, scores, view.centre, view.centre - view.camera)
     top = side = None
     if approach != "side":
-        yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PLAN_YAWS, endpoint=False)
+        yaws = tcp_yaw + np.linspace(-np.pi / 2, np.pi / 2, PLAN_YAWS, endpoint=False) if turn else np.array([tcp_yaw])
         top = plan_grasp(full, full_scores, view.table_z, yaws, n_seen=len(points), seed=seed,
                          exclude=list(tried.centres) or None, exclusion=RETRY_EXCLUSION, depths=depths)
     chosen = top
@@ -92,5 +95,5 @@ def plan_on_view(view: ScoredView, tcp_yaw: float, tried: TriedGrasps, approach:
         if tried.near(side.centre):  # a retry: another height than the grasps already tried
             lift = np.array([0.0, 0.0, SIDE_RETRY_STEP * (-1) ** len(tried)])
             side = GraspPlan(side.centre + lift, side.yaw, side.width, side.region_score, side.feasible, side=True)
-        chosen = side if top is None else choose_approach(full, full_scores, len(points), top, side)
+        chosen = side if top is None else choose_approach(full, full_scores, len(points), top, side, tall_region)
     return ViewPlan(chosen, top, side, full)
