@@ -52,7 +52,7 @@ from openad_gym.envs.success import REGION_THRESHOLD, goal_scores
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import DepthFrame
 from openad_gym.perception.pointcloud import depth_to_points
-from openad_gym.perception.sampling import farthest_point_sample, sample_indices
+from openad_gym.perception.sampling import farthest_point_sample, nearest_indices, sample_indices
 from openad_gym.transforms import camera_to_world, world_to_object
 from openad_gym.vocabulary import NONE_LABEL, TRAIN_LABELS
 
@@ -131,10 +131,8 @@ class AffordanceView:
     @cached_property
     def _pixel_pick(self) -> np.ndarray:
         """For each object pixel, the scored point nearest to it (on demand, never at reset)."""
-        from scipy.spatial import cKDTree
-
         pts = self.points if self.scored_points is None else self.scored_points
-        return cKDTree(pts).query(self.pixel_points, k=1)[1]
+        return nearest_indices(pts, self.pixel_points)
 
     @property
     def pixel_scores(self) -> np.ndarray:
@@ -315,10 +313,7 @@ class AffordancePerceiver:
         n = len(head)
         if len(points) == n:
             return head
-        from scipy.spatial import cKDTree
-
-        nearest = cKDTree(points[:n]).query(points[n:], k=1)[1]
-        return np.concatenate([head, head[nearest]])
+        return np.concatenate([head, head[nearest_indices(points[:n], points[n:])]])
 
     def _sample(self, world: np.ndarray) -> tuple[np.ndarray, bool]:
         """Indices of the points to score, in FPS order (the first ``num_points`` are the cloud)."""

@@ -1,4 +1,4 @@
-"""Frames, look-at and the gripper's yaw convention, in one place (numpy only).
+"""Frames, look-at, quaternions and the gripper's yaw convention, in one place (numpy and MuJoCo's math).
 
 Conventions used throughout the envs, the perception and the agents:
 
@@ -12,13 +12,15 @@ Conventions used throughout the envs, the perception and the agents:
   ``Rz(t) @ diag(-1, 1, -1)`` (tool z points down, tool x along world ``(-cos t, -sin t, 0)``);
   the fingers close along the tool y axis, world ``(-sin t, cos t, 0)``. The observation's
   ``tcp_yaw`` is ``(cos t, sin t)``.
-- Quaternions are ``(w, x, y, z)``, as in MuJoCo.
+- Quaternions are ``(w, x, y, z)``, as in MuJoCo; a rotation matrix becomes one by MuJoCo's own
+  ``mju_mat2Quat`` (:func:`mat_to_quat`), the package's one conversion.
 """
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 _UP = np.array([0.0, 0.0, 1.0])
@@ -53,30 +55,10 @@ def relative_frame(outer_pos: np.ndarray, outer_mat: np.ndarray, pos: np.ndarray
 
 # Rotations ----------------------------------------------------------------------------------------
 def mat_to_quat(mat: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (the same branches as ``mju_mat2Quat``)."""
-    m = np.asarray(mat, dtype=np.float64).reshape(9)
-    q = np.zeros(4)
-    if m[0] + m[4] + m[8] > 0:
-        q[0] = 0.5 * math.sqrt(1.0 + m[0] + m[4] + m[8])
-        q[1] = 0.25 * (m[7] - m[5]) / q[0]
-        q[2] = 0.25 * (m[2] - m[6]) / q[0]
-        q[3] = 0.25 * (m[3] - m[1]) / q[0]
-    elif m[0] > m[4] and m[0] > m[8]:
-        q[1] = 0.5 * math.sqrt(1.0 + m[0] - m[4] - m[8])
-        q[0] = 0.25 * (m[7] - m[5]) / q[1]
-        q[2] = 0.25 * (m[1] + m[3]) / q[1]
-        q[3] = 0.25 * (m[2] + m[6]) / q[1]
-    elif m[4] > m[8]:
-        q[2] = 0.5 * math.sqrt(1.0 - m[0] + m[4] - m[8])
-        q[0] = 0.25 * (m[2] - m[6]) / q[2]
-        q[1] = 0.25 * (m[1] + m[3]) / q[2]
-        q[3] = 0.25 * (m[5] + m[7]) / q[2]
-    else:
-        q[3] = 0.5 * math.sqrt(1.0 - m[0] - m[4] + m[8])
-        q[0] = 0.25 * (m[3] - m[1]) / q[3]
-        q[1] = 0.25 * (m[2] + m[6]) / q[3]
-        q[2] = 0.25 * (m[5] + m[7]) / q[3]
-    return q / np.linalg.norm(q)
+    """Unit quaternion (w, x, y, z) of a rotation matrix (MuJoCo's own ``mju_mat2Quat``)."""
+    out = np.zeros(4)
+    mujoco.mju_mat2Quat(out, np.ascontiguousarray(mat, dtype=np.float64).ravel())
+    return out
 
 
 def yaw_quat(yaw: float) -> np.ndarray:

@@ -47,7 +47,7 @@ def test_retry_seed_is_derived_from_the_episode_seed():
     assert 0 <= retry_seed(5, 1) < 2**63
 
 
-def test_transforms_round_trip_and_match_mujoco():
+def test_transforms_round_trip():
     rng = np.random.default_rng(0)
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
@@ -57,9 +57,9 @@ def test_transforms_round_trip_and_match_mujoco():
     pos = rng.normal(size=3)
     pts = rng.normal(size=(10, 3))
     np.testing.assert_allclose(T.frame_to_world(T.world_to_frame(pts, pos, mat), pos, mat), pts, atol=1e-12)
-    ref = np.zeros(4)
-    mujoco.mju_mat2Quat(ref, mat.ravel())
-    np.testing.assert_allclose(T.mat_to_quat(mat), ref, atol=1e-12)
+    back = T.mat_to_quat(mat)  # the same rotation (a quaternion's sign is free), unit, w first
+    np.testing.assert_allclose(back * np.sign(back[0] * q[0]), q, atol=1e-12)
+    assert T.mat_to_quat(np.eye(3)).tolist() == [1.0, 0.0, 0.0, 0.0]
     cam = T.look_at_mat(np.array([1.0, 0.5, 1.2]), np.array([0.6, 0.0, 0.4]))
     fwd = -cam[:, 2]
     np.testing.assert_allclose(fwd, (np.array([-0.4, -0.5, -0.8])) / np.linalg.norm([0.4, 0.5, 0.8]))

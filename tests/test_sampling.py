@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from openad_gym.perception.sampling import (
-    cloud_frame, farthest_point_sample, inlier_mask, normalize_cloud, sample_indices,
+    cloud_frame, farthest_point_sample, inlier_mask, nearest_indices, normalize_cloud, sample_indices,
 )
 
 
@@ -101,3 +101,9 @@ def test_normalize_cloud_precision_and_outliers():
     mask = inlier_mask(stray)
     assert not mask[-1] and mask[:-1].all()
     np.testing.assert_allclose(normalize_cloud(stray)[:-1], normalize_cloud(pts), atol=1e-6)
+
+
+def test_nearest_indices_gives_each_query_its_nearest_reference_point():
+    ref = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    queries = np.array([[0.9, 0.1, 0.0], [0.1, 1.5, 0.0], [-0.2, 0.0, 0.1]])
+    assert nearest_indices(ref, queries).tolist() == [1, 2, 0]

@@ -31,13 +31,12 @@ from typing import Sequence
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from openad_gym.affordance.checkpoint import model_from_checkpoint, read_checkpoint
 from openad_gym.affordance.model import OpenADModel
 from openad_gym.affordance.pointops import farthest_point_sample
 from openad_gym.affordance.text import LRUCache, TextEncoder, check_phrases, embed_labels, shared_text_encoder
-from openad_gym.perception.sampling import cloud_frame
+from openad_gym.perception.sampling import cloud_frame, nearest_indices
 from openad_gym.vocabulary import TRAIN_LABELS
 
 MIN_POINTS = 16
@@ -130,8 +129,7 @@ def _back_to_every_point(cloud: np.ndarray, pick: np.ndarray) -> np.ndarray:
     pos[picked] = first
     rest = np.flatnonzero(pos < 0)
     if len(rest):
-        _, nearest = cKDTree(cloud[pick]).query(cloud[rest], k=1)
-        pos[rest] = nearest
+        pos[rest] = nearest_indices(cloud[pick], cloud[rest])
     return pos
 
 

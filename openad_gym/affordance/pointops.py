@@ -9,10 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-try:  # exact FPS in compiled code; gives the same indices as the torch loop below
-    import fpsample as _fpsample
-except ImportError:  # pragma: no cover - optional speed-up
-    _fpsample = None
+from openad_gym.perception.sampling import exact_fps
 
 
 def gather(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
@@ -26,20 +23,20 @@ def gather(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     """(B, npoint) indices of a farthest-point subset of ``xyz`` (B, N, 3), starting at index 0.
 
-    On the CPU the compiled ``fpsample`` kernel is used when installed (same result, ~6x faster).
+    On the CPU: the package's one exact FPS (:func:`openad_gym.perception.sampling.exact_fps`,
+    fpsample's kernel, ~6x faster); on other devices the same algorithm as a torch loop.
     """
     b, n, _ = xyz.shape
     if npoint > n:
         raise ValueError(f"farthest_point_sample: asked for {npoint} points from a cloud of {n}")
-    if _fpsample is not None and xyz.device.type == "cpu":
+    if xyz.device.type == "cpu":
         pts = xyz.detach().float().numpy()
-        out = np.stack([_fpsample.fps_sampling(p, npoint, start_idx=0) for p in pts])
-        return torch.from_numpy(out.astype(np.int64))
+        return torch.from_numpy(np.stack([exact_fps(p, npoint) for p in pts]))
     return farthest_point_sample_torch(xyz, npoint)
 
 
 def farthest_point_sample_torch(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
-    """The same farthest point sampling as a batched torch loop (any device)."""
+    """The same farthest point sampling as a batched torch loop (any device; ties may go another way)."""
     b, n, _ = xyz.shape
     idx = torch.zeros(b, npoint, dtype=torch.long, device=xyz.device)
     dist = torch.full((b, n), float("inf"), dtype=xyz.dtype, device=xyz.device)

@@ -39,6 +39,7 @@ from openad_gym.control.robot import (
     arm_qpos_adr,
     name_ids,
 )
+from openad_gym.transforms import mat_to_quat, yaw_quat
 
 # The tool points straight down (tool z = world -z, tool x = world -x) with its fingers closing along
 # world y at yaw 0: the pose of the planar home configuration with joint 7 at 0.
@@ -47,9 +48,8 @@ TOP_DOWN_QUAT = np.array([0.0, 0.0, 1.0, 0.0])
 
 def top_down_quat(yaw: float) -> np.ndarray:
     """Quaternion (w, x, y, z) of the tool pointing down, turned by ``yaw`` about the world z axis."""
-    rz = np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
     out = np.zeros(4)
-    mujoco.mju_mulQuat(out, rz, TOP_DOWN_QUAT)
+    mujoco.mju_mulQuat(out, yaw_quat(yaw), TOP_DOWN_QUAT)
     return out
 
 
@@ -59,9 +59,7 @@ def side_quat(yaw: float) -> np.ndarray:
     pointing down. At yaw 0 the tool points away from the robot base along world +x."""
     c, s = np.cos(yaw), np.sin(yaw)
     mat = np.array([[0.0, -s, c], [0.0, c, s], [-1.0, 0.0, 0.0]])  # columns: tool x, y, z in the world
-    out = np.zeros(4)
-    mujoco.mju_mat2Quat(out, mat.ravel())
-    return out
+    return mat_to_quat(mat)
 
 
 def tool_quat(yaw: float, side: bool = False) -> np.ndarray:

@@ -15,8 +15,7 @@ FPS_METHODS = ("fast", "exact")
 def farthest_point_sample(points: np.ndarray, n: int, method: str = "fast") -> np.ndarray:
     """Indices (n,) int64 of ``n`` points chosen by farthest point sampling; deterministic.
 
-    ``"exact"``: plain FPS in numpy starting at index 0 (each next point is the one farthest
-    from those chosen; ties go to the lowest index). ``"fast"``: the bucket/KD-tree FPS of the
+    ``"exact"``: plain FPS starting at index 0 (:func:`exact_fps`). ``"fast"``: the bucket/KD-tree FPS of the
     ``fpsample`` package (QuickFPS), about 50x faster and of the same coverage; the same input
     always gives the same indices, but its start point is the library's (it does not honour a
     start index), so the set differs slightly from ``"exact"``. Needs ``len(points) >= n``.
@@ -35,7 +34,7 @@ def farthest_point_sample(points: np.ndarray, n: int, method: str = "fast") -> n
         idx = _bucket_fps(points, n)
         if idx is not None:
             return idx
-    return _exact_fps(points, n)
+    return exact_fps(points, n)
 
 
 def _bucket_fps(points: np.ndarray, n: int) -> np.ndarray | None:
@@ -51,16 +50,22 @@ def _bucket_fps(points: np.ndarray, n: int) -> np.ndarray | None:
     return idx
 
 
-def _exact_fps(points: np.ndarray, n: int) -> np.ndarray:
-    idx = np.zeros(n, dtype=np.int64)
-    dist = np.full(points.shape[0], np.inf)
-    last = 0
-    for i in range(1, n):
-        diff = points - points[last]
-        dist = np.minimum(dist, np.einsum("ij,ij->i", diff, diff))
-        last = int(dist.argmax())
-        idx[i] = last
-    return idx
+def exact_fps(points: np.ndarray, n: int) -> np.ndarray:
+    """Plain farthest point sampling from index 0 (fpsample's compiled kernel, in the points' own
+    dtype): each next point is the one farthest from those chosen. The one exact FPS of the
+    package: the env's fallback and the backbones' centres on the CPU
+    (:func:`openad_gym.affordance.pointops.farthest_point_sample`)."""
+    import fpsample
+
+    return np.asarray(fpsample.fps_sampling(points, n, start_idx=0), dtype=np.int64)
+
+
+def nearest_indices(reference: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """For each of ``queries`` (M, 3), the index of the nearest of ``reference`` (N, 3): how a
+    point that was not scored takes the score of the nearest one that was (scipy's KD-tree)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(reference).query(queries, k=1)[1]
 
 
 def sample_indices(
