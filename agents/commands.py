@@ -39,18 +39,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hyperparams", type=Path, default=None,
                    help="RL Zoo hyperparameter file, or a folder of <algo>.yaml ones (default: the shipped ones)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    p.add_argument("--freeze-normalization", action="store_true",
-                   help="with --resume: keep the checkpoint's observation and reward normalisation statistics "
-                        "fixed (fine-tuning a behaviour-cloned policy)")
-    p.add_argument("--critic-warmup", type=int, default=0, metavar="STEPS",
-                   help="with --resume: the actor frozen until this env step, only the critic learns "
-                        "(fine-tuning a clone, agents/finetune.py; default 0)")
-    p.add_argument("--anchor", type=Path, default=None, metavar="CLONE",
-                   help="with --resume: after each update, pull the actor toward this policy folder's "
-                        "(KL(clone || policy) on the update's observations, agents/finetune.py)")
-    p.add_argument("--anchor-coef", type=float, default=1.0, help="weight of that KL term (default 1)")
-    p.add_argument("--learning-rate", type=float, default=None,
-                   help="with --resume: PPO's learning rate from here on (default: the checkpoint's)")
     p.add_argument("--route", default="ppo_scratch",
                    help="route name of the run's learning curve (curves.csv; default ppo_scratch)")
     p.add_argument("--curve-every", type=int, default=100_000, metavar="STEPS",
@@ -117,7 +105,6 @@ def _train(args: argparse.Namespace) -> int:
         return train_from_args(args)
     from openad_gym.agents.config import HYPERPARAMS_DIR
     from openad_gym.agents.curves import CurveSettings
-    from openad_gym.agents.finetune import FineTuneConfig
     from openad_gym.agents.train import TrainSettings, train
 
     result = train(TrainSettings(
@@ -126,9 +113,6 @@ def _train(args: argparse.Namespace) -> int:
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         hyperparams_dir=args.hyperparams or HYPERPARAMS_DIR, torch_threads=args.threads,
         progress_bar=not args.no_progress,
-        freeze_normalization=args.freeze_normalization,
-        finetune=FineTuneConfig(critic_warmup=args.critic_warmup, anchor=args.anchor, anchor_coef=args.anchor_coef,
-                                learning_rate=args.learning_rate),
         curve=None if args.curve_every == 0 else CurveSettings(route=args.route, every=args.curve_every,
                                                                episodes=args.curve_episodes),
     ))

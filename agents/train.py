@@ -41,7 +41,6 @@ from openad_gym.agents.curves import CURVES_FILE, CurveCallback, CurveSettings
 from openad_gym.agents.config import HYPERPARAMS_DIR, AlgoConfig, algo_class, check_int, load_algo_config
 from openad_gym.agents.envs import check_env_id, check_env_kwargs
 from openad_gym.agents.extractors import default_policy_kwargs, normalized_keys
-from openad_gym.agents.finetune import FineTuneConfig
 from openad_gym.agents import resume
 from openad_gym.agents.interrupt import Terminated, sigterm_raises
 from openad_gym.agents.wrappers import RecoverEnvErrors
@@ -71,18 +70,10 @@ class TrainSettings:
     torch_threads: int = 1
     progress_bar: bool = True
     verbose: int = 0
-    freeze_normalization: bool = False  # keep a resumed checkpoint's VecNormalize statistics fixed (fine-tuning)
     curve: CurveSettings | None = None  # a learning curve (curves.csv); the CLI's default: every 100k steps
-    finetune: FineTuneConfig = field(default_factory=FineTuneConfig)  # levers for fine-tuning a clone (--resume)
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
-        if self.freeze_normalization and self.resume is None:
-            raise ValueError("--freeze-normalization keeps the statistics of the checkpoint a run resumes from; "
-                             "pass --resume")
-        if self.finetune.active and self.resume is None:
-            raise ValueError("--critic-warmup, --anchor and --learning-rate fine-tune the policy a run resumes "
-                             "from; pass --resume")
         for name, flag in (("timesteps", "--timesteps"), ("n_envs", "--n-envs"), ("eval_freq", "--eval-freq"),
                            ("eval_episodes", "--eval-episodes"), ("checkpoint_freq", "--checkpoint-freq")):
             value = getattr(self, name)
@@ -219,14 +210,10 @@ def train(s: TrainSettings) -> TrainResult:
         venv = build_vec_env(cfg, cfg.n_envs, s.seed, training=True)
         if resume_from is not None:
             if isinstance(venv, VecNormalize) and (resume_from / VECNORM_FILE).is_file():
-                stats = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
-                # fine-tuning a behaviour-cloned policy: its inputs keep the scale it was fitted on
-                stats.training = not s.freeze_normalization
-                venv = stats
-            lr = s.finetune.learning_rate
+                venv = VecNormalize.load(str(resume_from / VECNORM_FILE), venv.venv)
+                venv.training = True  # the statistics go on updating, as in an unbroken run
             model = algo_cls.load(str(resume_from / MODEL_FILE), env=venv, device="cpu",
-                                  tensorboard_log=str(out / "tb"),
-                                  custom_objects=None if lr is None else {"learning_rate": lr})
+                                  tensorboard_log=str(out / "tb"))
             _check_budget(resume_from, int(model.num_timesteps), cfg.n_timesteps)
             state = resume.load(resume_from) if cfg.vec_env == "dummy" else None
             why = None if state is None else resume.mismatch(state, recipe)
@@ -275,8 +262,7 @@ def train(s: TrainSettings) -> TrainResult:
             if remaining > 0:
                 # With reset_num_timesteps=False SB3 trains while num_timesteps < num_timesteps +
                 # remaining, i.e. up to the budget, exactly as an uninterrupted run does.
-                # the fine-tuning levers act at a rollout's start before the checkpoint there is taken
-                callbacks = s.finetune.callbacks() + [checkpoint, evaluator] + ([curve] if curve is not None else [])
+                callbacks = [checkpoint, evaluator] + ([curve] if curve is not None else [])
                 model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                             reset_num_timesteps=resume_from is None, tb_log_name="run",
                             progress_bar=s.progress_bar)

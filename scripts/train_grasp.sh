@@ -11,7 +11,7 @@
 # Usage: bash scripts/train_grasp.sh [POLICY_FOLDER]   (default runs/grasp/bc; the datasets go to
 # $MINARI_DATASETS_PATH or runs/minari). PPO fine-tuning from it is one more command (not shipped:
 # it did not improve on the clone, assets/policies/OpenADGrasp-v0/card.md):
-#   openad-gym train --env OpenADGrasp-v0 --resume POLICY_FOLDER --freeze-normalization --timesteps 300000 --out RUN
+#   openad-gym train --env OpenADGrasp-v0 --resume POLICY_FOLDER --timesteps 300000 --out RUN
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1

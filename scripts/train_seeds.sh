@@ -12,8 +12,7 @@
 # Extra train flags go in TRAIN_ARGS (e.g. TRAIN_ARGS='--env-kwargs {"reward_mode":"sparse"}'). FROM
 # starts each seed from a policy folder instead of from scratch (a fine-tune; later stints resume
 # the seed's own checkpoints):
-#   FROM=assets/policies/OpenADGrasp-v0 TRAIN_ARGS='--freeze-normalization' \
-#       bash scripts/train_seeds.sh OpenADGrasp-v0 finetune 500000 0 1 2
+#   FROM=assets/policies/OpenADGrasp-v0 bash scripts/train_seeds.sh OpenADGrasp-v0 finetune 500000 0 1 2
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1

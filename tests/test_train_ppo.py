@@ -167,7 +167,7 @@ def test_sigint_stops_the_cli_with_exit_code_130_and_a_resumable_checkpoint(toy_
     assert read_meta(out / "final")["num_timesteps"] == 512
 
 
-def test_frozen_normalization_keeps_the_resumed_statistics(settings, tmp_path):
+def test_a_resumed_run_keeps_updating_the_normalisation_statistics(settings, tmp_path):
     import pickle
 
     import numpy as np
@@ -181,13 +181,7 @@ def test_frozen_normalization_keeps_the_resumed_statistics(settings, tmp_path):
             vn = pickle.load(f)
         return {k: (rms.mean.copy(), rms.count) for k, rms in vn.obs_rms.items()}, vn.ret_rms.count
 
-    before, ret_before = obs_stats(ckpt)
-    train(settings(tmp_path / "frozen", timesteps=768, resume=ckpt, freeze_normalization=True))
-    after, ret_after = obs_stats(tmp_path / "frozen" / "final")
-    assert ret_after == ret_before and all(np.array_equal(before[k][0], after[k][0]) and before[k][1] == after[k][1]
-                                           for k in before)
+    before, _ = obs_stats(ckpt)
     train(settings(tmp_path / "moving", timesteps=768, resume=ckpt))
     moving, _ = obs_stats(tmp_path / "moving" / "final")
-    assert any(moving[k][1] > before[k][1] for k in before)  # without the flag they keep updating
-    with pytest.raises(ValueError, match="--freeze-normalization keeps the statistics .* pass --resume"):
-        settings(tmp_path / "x", freeze_normalization=True)
+    assert any(moving[k][1] > before[k][1] for k in before)  # a resumed run's statistics keep updating
