@@ -78,16 +78,24 @@ def scripted_env_kwargs(env_id: str) -> dict[str, Any]:
     return {"control_mode": "pd_ee_delta_pos_yaw"} if "grasp" in env_id.lower() else {}
 
 
-def openad_env(env: gym.Env, config: ScriptedConfig) -> tuple[Any, EnvConfig, ScriptedConfig]:
-    """The OpenAD env under ``env``, its config, and ``config`` at the env's action scales.
+INTERFACE = ("perceived_scene", "tool_frame")
+CONFIG_FIELDS = ("max_delta", "max_yaw_delta", "target_clip", "control_mode", "grasp_approach")
 
-    A scripted policy needs the env's privileged interface (``perceived_scene``, ``tool_frame``)
-    and its :class:`~openad_gym.envs.config.EnvConfig`; another env is refused by name."""
+
+def openad_env(env: gym.Env, config: ScriptedConfig) -> tuple[Any, EnvConfig, ScriptedConfig]:
+    """The env under ``env``, its config, and ``config`` at the env's action scales.
+
+    A scripted policy reads the env's documented interface: ``perceived_scene()`` and
+    ``tool_frame()`` (envs/perceived_scene.py) and the :class:`~openad_gym.envs.config.EnvConfig`
+    fields in :data:`CONFIG_FIELDS`; an env without them is refused, naming what it lacks."""
     u = env.unwrapped
-    if not (isinstance(getattr(u, "cfg", None), EnvConfig) and hasattr(u, "perceived_scene")):
+    cfg = getattr(u, "cfg", None)
+    missing = [n for n in INTERFACE if not callable(getattr(u, n, None))]
+    missing += [f"cfg.{k}" for k in CONFIG_FIELDS if not hasattr(cfg, k)]
+    if missing:
         raise TypeError(f"the scripted baselines run on OpenADTouch-v0 / OpenADGrasp-v0 (they read "
-                        f"env.unwrapped.perceived_scene()); {type(u).__name__} is not one")
-    c = u.cfg
+                        f"env.unwrapped.perceived_scene()); {type(u).__name__} lacks {', '.join(missing)}")
+    c = cfg
     return u, c, replace(config, max_step=float(c.max_delta), max_yaw_step=float(c.max_yaw_delta),
                          target_clip=float(c.target_clip))
 

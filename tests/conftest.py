@@ -7,9 +7,12 @@ and ``toy_object`` (a small labelled :class:`ObjectInstance` factory).
 
 ``ToyTouch-v0`` is a small stand-in for the openad-gym envs, used to test the agents layer in
 isolation: a point "fingertip" moves by up to 2 cm a step toward a target region; the
-observation carries the region centroid relative to the tip (as the real env's ``state`` mode
-does, gripper frame = world axes here) and the info dict the same keys as the real envs.
-``perception="detector"`` adds a fixed offset error to the region the policy sees.
+observation carries the region centroid relative to the tip in the gripper frame of a top-down
+tool at yaw 0 (``tcp_yaw`` (1, 0), as the real env's ``state`` mode does) and the info dict the
+same keys as the real envs. ``perception="detector"`` adds a fixed offset error to the region the
+policy sees. It offers the scripted baselines' interface (``cfg``, ``perceived_scene()``,
+``tool_frame()``, envs/perceived_scene.py) with a view too sparse to plan on, so the baseline
+steers by the observation's region summary.
 
 Tests marked ``@pytest.mark.slow`` are deselected by default (``addopts`` in pyproject.toml);
 run them with ``bash scripts/test.sh -m slow`` or everything with ``bash scripts/test.sh -m ""``.
@@ -27,10 +30,14 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
+from openad_gym.envs.perceived_scene import PerceivedScene
+
 from openad_gym.objects.base import ObjectInstance, Part, Region
 from openad_gym.vocabulary import AFFORDANCES
 
 TOY_ID = "ToyTouch-v0"
+TOOL_AT_YAW_0 = np.diag([-1.0, 1.0, -1.0])
+"""The top-down tool frame at yaw 0 in the world (openad_gym/transforms.py)."""
 TOY_OTHER_ID = "ToyReach-v0"
 """The same toy under another id (a policy trained on one is refused on the other)."""
 TOY_CATEGORIES = ("Mug", "Bottle", "Knife")
@@ -57,6 +64,7 @@ class ToyTouchEnv(gym.Env):
         self.categories = TOY_CATEGORIES
         entries = {
             "tcp_pos": spaces.Box(-1, 1, (3,), np.float32),
+            "tcp_yaw": spaces.Box(-1, 1, (2,), np.float32),
             "region_centroid": spaces.Box(-2, 2, (3,), np.float32),
             "region_normal": spaces.Box(-1, 1, (3,), np.float32),
             "object_pos": spaces.Box(-2, 2, (3,), np.float32),
@@ -73,12 +81,13 @@ class ToyTouchEnv(gym.Env):
         self.goal, self.affordance, self.category = "grasp", "grasp", "Mug"
 
     def _obs(self) -> dict:
-        seen = self.target + self.bias
+        seen = TOOL_AT_YAW_0.T @ (self.target + self.bias - self.tip)  # gripper frame
         obs = {
             "tcp_pos": self.tip.astype(np.float32),
-            "region_centroid": (seen - self.tip).astype(np.float32),
-            "region_normal": np.array([0, 0, 1], np.float32),
-            "object_pos": (seen - self.tip).astype(np.float32),
+            "tcp_yaw": np.array([1.0, 0.0], np.float32),
+            "region_centroid": seen.astype(np.float32),
+            "region_normal": np.array([0, 0, -1], np.float32),
+            "object_pos": seen.astype(np.float32),
             "gripper": np.array([self.width, 0, 0], np.float32),
         }
         if "extra" in self.observation_space.spaces:
@@ -118,6 +127,18 @@ class ToyTouchEnv(gym.Env):
         success = dist < 0.015
         reward = -dist + (10.0 if success else 0.0)
         return self._obs(), reward, success, False, self._info(success)
+
+    # The scripted baselines' interface (envs/perceived_scene.py): nothing perceived to plan on
+    cfg = type("ToyConfig", (), {"max_delta": 0.02, "max_yaw_delta": 0.15, "target_clip": 0.04,
+                                 "control_mode": "pd_ee_delta_pos", "grasp_approach": "top"})()
+
+    def perceived_scene(self) -> PerceivedScene:
+        none = np.zeros((0, 3))
+        return PerceivedScene(none, np.zeros(0), none, self.target.copy(), np.array([0.0, 0.0, 1.0]), -0.5,
+                              np.zeros(2), np.zeros(3), distinct=0)
+
+    def tool_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.tip.copy(), TOOL_AT_YAW_0.copy()
 
     def render(self):
         img = np.full((32, 32, 3), 255, np.uint8)

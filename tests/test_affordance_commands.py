@@ -13,6 +13,9 @@ from openad_gym.cli import main
 torch.set_num_threads(1)
 
 
+pytestmark = pytest.mark.xdist_group("affordance_commands")  # its module fixture is built once, on one worker
+
+
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("toy")

@@ -32,10 +32,25 @@ def test_the_factory_gives_each_task_its_policy_and_refuses_another_env_by_name(
     assert isinstance(scripted_policy("OpenADTouch-v0"), ScriptedTouchPolicy)
     with pytest.raises(ValueError, match="no scripted baseline for env 'CartPole-v1'"):
         scripted_policy("CartPole-v1")
-    toy = ToyTouchEnv(perception="oracle")
-    obs, info = toy.reset(seed=0)
-    with pytest.raises(TypeError, match="ToyTouchEnv is not one"):
-        ScriptedTouchPolicy().reset(toy, obs, info)
+    class Bare(gym.Env):
+        observation_space = gym.spaces.Box(-1, 1, (3,))
+        action_space = gym.spaces.Box(-1, 1, (4,))
+
+    with pytest.raises(TypeError, match="Bare lacks perceived_scene, tool_frame, cfg.max_delta"):
+        ScriptedTouchPolicy().reset(Bare(), np.zeros(3), {})
+
+
+def test_on_a_view_too_sparse_to_plan_on_the_touch_policy_steers_by_the_region_summary():
+    env = ToyTouchEnv(perception="oracle")  # its perceived_scene() holds no points
+    obs, info = env.reset(seed=0)
+    pol = ScriptedTouchPolicy()
+    pol.reset(env, obs, info)
+    assert pol.target is None
+    for _ in range(60):
+        obs, r, term, trunc, info = env.step(pol.act(obs))
+        if term:
+            break
+    assert info["is_success"]  # the toy is done once the tip passes within 1.5 cm of its target
 
 
 def test_grasp_phases_run_in_order_with_the_gripper_in_the_action():

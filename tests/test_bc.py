@@ -21,6 +21,9 @@ from openad_gym.agents.train import TrainSettings, train  # noqa: E402
 from openad_gym.cli import main  # noqa: E402
 
 torch.set_num_threads(1)
+pytestmark = pytest.mark.xdist_group("bc")  # its module fixture is built once, on one worker
+
+
 ENV = "OpenADTouch-v0"
 ID = "openad/touch-scripted-v0"
 TINY_YAML = """

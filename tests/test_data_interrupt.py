@@ -44,7 +44,7 @@ def _wait_for_shapes(proc: subprocess.Popen, parent: Path, name: str, timeout: f
     pytest.fail(f"no shape written within {timeout} s")
 
 
-@pytest.mark.parametrize("workers, overwrite", [(1, True), (2, False)])
+@pytest.mark.parametrize("workers, overwrite", [(1, True), pytest.param(2, False, marks=pytest.mark.slow)])
 def test_one_ctrl_c_ends_the_build_with_130_and_leaves_nothing(tmp_path, workers, overwrite):
     out = tmp_path / "ds"
     if overwrite:

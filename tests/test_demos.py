@@ -17,6 +17,9 @@ from openad_gym.agents.scripted_touch import ScriptedTouchPolicy  # noqa: E402
 from openad_gym.cli import main  # noqa: E402
 from openad_gym.envs.sampler import plan_options  # noqa: E402
 
+pytestmark = pytest.mark.xdist_group("demos")  # its module fixture is built once, on one worker
+
+
 ENV = "OpenADTouch-v0"
 ID = "openad/touch-scripted-v0"
 EPISODES = 3  # seeds 0, 1, 2: press / Keyboard, lift / Bag, display / Laptop

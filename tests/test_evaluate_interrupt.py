@@ -60,6 +60,7 @@ def _finish(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[str, str]:
         pytest.fail(f"the command did not end within {timeout} s of one SIGINT")
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_ctrl_c_in_evaluate_exits_130_with_a_partial_report(tmp_path):
     out, log = tmp_path / "ev", tmp_path / "stderr.txt"
     with log.open("w") as err_file:

@@ -100,10 +100,11 @@ def test_failed_grasps_with_the_object_between_the_pads_cost_and_are_spent_after
 
 
 def random_then(env_id: str, teacher: str | None, seeds: range, random_steps: int) -> tuple[int, int]:
-    """Successes of ``teacher`` over ``seeds`` in the default env, taking over after ``random_steps``
-    of PPO's initial policy (a Gaussian with std 1, clipped to the action box); and the grasp
-    attempts those random steps spent in all (``teacher=None``: the random steps only)."""
-    env = gym.make(env_id)
+    """Successes of ``teacher`` over ``seeds`` in the default env (oracle masks: the gate reads the
+    same perceived cloud either way), taking over after ``random_steps`` of PPO's initial policy (a
+    Gaussian with std 1, clipped to the action box); and the grasp attempts those random steps
+    spent in all (``teacher=None``: the random steps only)."""
+    env = gym.make(env_id, perception="oracle")
     policy = None if teacher is None else make_policy(teacher, env, env_id)
     rng = np.random.default_rng(0)
     wins = spent = 0
@@ -134,8 +135,9 @@ def test_random_exploration_spends_almost_no_grasp_attempt():
     assert spent <= 2
 
 
-@pytest.mark.parametrize("env_id, teacher, seeds", [("OpenADGrasp-v0", "scripted", range(3000, 3008)),
-                                                    ("OpenADTouch-v0", "ground-truth", range(3000, 3012))])
+@pytest.mark.parametrize("env_id, teacher, seeds", [
+    pytest.param("OpenADGrasp-v0", "scripted", range(3000, 3008), marks=pytest.mark.slow),
+    ("OpenADTouch-v0", "ground-truth", range(3000, 3012))])
 def test_the_teacher_still_finishes_after_random_exploration(env_id, teacher, seeds):
     fresh, _ = random_then(env_id, teacher, seeds, random_steps=0)
     after, _ = random_then(env_id, teacher, seeds, random_steps=30)

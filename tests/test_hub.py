@@ -23,6 +23,9 @@ from openad_gym.agents.policy_io import read_meta
 from openad_gym.cli import main
 
 torch.set_num_threads(1)
+pytestmark = pytest.mark.xdist_group("hub")  # its module fixture is built once, on one worker
+
+
 ENV = "OpenADTouch-v0"
 REPO = "someone/ppo-OpenADTouch-v0"
 

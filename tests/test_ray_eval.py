@@ -27,7 +27,8 @@ from openad_gym.agents.wrappers import RecoverEnvErrors  # noqa: E402
 
 ENV = "OpenADTouch-v0"
 COMMON = dict(env_id=ENV, goals="train", episodes=4, seed=3, perceptions=("oracle",),
-              env_kwargs={"obs_mode": "state"}, progress_bar=False)
+              env_kwargs={"obs_mode": "state", "max_episode_steps": 30}, progress_bar=False)
+"""Short episodes (30 steps): what is compared is the records, not the policies' success."""
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -47,20 +48,38 @@ def _report(folder: Path) -> dict:
 
 @pytest.mark.parametrize("policy", ["scripted", "random"])
 def test_ray_records_and_report_match_the_local_run_per_seed(policy, tmp_path):
-    local = evaluate(EvalSettings(policy=policy, out=tmp_path / "local", **COMMON))
-    spread = evaluate(EvalSettings(policy=policy, out=tmp_path / "ray", ray="local", ray_workers=2, **COMMON))
+    video = int(policy == "scripted" and _has_video())  # videos too: recorded on the workers, written here
+    local = evaluate(EvalSettings(policy=policy, out=tmp_path / "local", video=video, **COMMON))
+    spread = evaluate(EvalSettings(policy=policy, out=tmp_path / "ray", ray="local", ray_workers=2, video=video,
+                                   **COMMON))
     assert [r.seed for r in spread.records] == [3, 4, 5, 6]
     assert spread.records == local.records  # every field of every episode, in the same order
     assert len({r.goal for r in local.records}) > 1
     assert _report(tmp_path / "ray") == _report(tmp_path / "local")
     assert json.loads((tmp_path / "ray" / "summary.json").read_text())["meta"]["ray"] == "local"
+    if video:
+        local_videos = sorted(p.name for p in (tmp_path / "local" / "videos").iterdir())
+        assert sorted(p.name for p in (tmp_path / "ray" / "videos").iterdir()) == local_videos
+        assert len(local_videos) >= 2  # one episode: its video and its strip
+        import imageio.v3 as iio
+
+        strip = next(p for p in local_videos if p.endswith("_strip.png"))
+        assert (iio.imread(tmp_path / "ray" / "videos" / strip) == iio.imread(tmp_path / "local" / "videos" / strip)).all()
+
+
+def _has_video() -> bool:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def test_random_episodes_do_not_depend_on_the_ones_before():
     """Why a split evaluation can match: the third episode, run alone by a fresh random policy,
     is the third episode of the whole run."""
     whole = evaluate(EvalSettings(policy="random", **COMMON))
-    env = RecoverEnvErrors(make_env(ENV, {"obs_mode": "state", "perception": "oracle"}))
+    env = RecoverEnvErrors(make_env(ENV, {**COMMON["env_kwargs"], "perception": "oracle"}))
     try:
         plans = plan_episodes(load_goals("train"), env_categories(env), 4, COMMON["seed"], env_task_affordances(env))
         alone = run_episode(env, RandomPolicy(env.action_space, seed=COMMON["seed"]), plans[2], "oracle")
@@ -75,10 +94,12 @@ def _copy_shipped_policy(tmp_path: Path) -> Path:
     return policy
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_policy_folder_and_more_workers_than_cpus(tmp_path, capsys):
     policy = _copy_shipped_policy(tmp_path)
-    local = evaluate(EvalSettings(policy=str(policy), **COMMON))
-    spread = evaluate(EvalSettings(policy=str(policy), ray="local", ray_workers=8, **COMMON))
+    s = {**COMMON, "env_kwargs": {"obs_mode": "state"}, "episodes": 2}  # its own time limit: policy.json's
+    local = evaluate(EvalSettings(policy=str(policy), **s))
+    spread = evaluate(EvalSettings(policy=str(policy), ray="local", ray_workers=8, **s))
     assert spread.records == local.records
     assert spread.records[0].policy == f"ppo:{policy}"  # named by the driver's path, as locally
     err = capsys.readouterr().err
@@ -117,20 +138,6 @@ def test_a_worker_on_another_node_unpacks_the_policy_ray_carried(tmp_path):
         here.close()
         away.close()
     assert not Path(away._policy_path).exists()  # the unpacked copy is removed on close
-
-
-def test_videos_are_recorded_on_the_workers_and_written_here(tmp_path):
-    pytest.importorskip("imageio_ffmpeg", reason="the video extra is not installed")
-    s = {**COMMON, "episodes": 2, "video": 1}
-    evaluate(EvalSettings(policy="scripted", out=tmp_path / "local", **s))
-    evaluate(EvalSettings(policy="scripted", out=tmp_path / "ray", ray="local", **s))
-    local = sorted(p.name for p in (tmp_path / "local" / "videos").iterdir())
-    spread = sorted(p.name for p in (tmp_path / "ray" / "videos").iterdir())
-    assert spread == local and len(local) >= 2  # one episode: its video and its strip
-    import imageio.v3 as iio
-
-    strip = next(p for p in local if p.endswith("_strip.png"))
-    assert (iio.imread(tmp_path / "ray" / "videos" / strip) == iio.imread(tmp_path / "local" / "videos" / strip)).all()
 
 
 def test_batches_cover_the_plan_in_order():
@@ -173,6 +180,7 @@ def test_unreachable_address_fails_fast_naming_it(tmp_path):
     assert took < 60, took  # imports plus a refused connection (Ray alone retries for ~20 s)
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_an_address_that_accepts_but_never_answers_fails_fast_naming_it(tmp_path):
     """Something accepts TCP there but never speaks (no Ray head): Ray alone waits on it for minutes."""
     server = socket.socket()
@@ -188,6 +196,7 @@ def test_an_address_that_accepts_but_never_answers_fails_fast_naming_it(tmp_path
     assert took < 60, took  # imports plus the 5 s probe
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_ctrl_c_on_ray_keeps_the_finished_batches_as_a_partial_report(tmp_path, monkeypatch, sigint_raises):
     import signal
 

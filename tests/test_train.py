@@ -173,6 +173,7 @@ def _ddp_worker(rank: int, world: int, port: int, cfg: TrainConfig, out_dir: str
     torch.save({"summary": summary}, os.path.join(out_dir, f"rank{rank}.pt"))
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_ddp_two_cpu_processes(toy, tmp_path):
     cfg = _cfg(toy, tmp_path / "ddp", epochs=2, batch_size=2)
     mp.start_processes(_ddp_worker, args=(2, _free_port(), cfg, str(tmp_path)), nprocs=2, join=True,

@@ -29,6 +29,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_async_make_vec_with_the_default_fork_start_does_not_hang():
     """Issue 13.12: forked workers hung in the detector's first torch op (OpenMP pool after fork)."""
     env = {**os.environ, "OMP_NUM_THREADS": "2"}  # the hang needs a multi-threaded parent

@@ -40,6 +40,7 @@ def _read_mp4(path) -> tuple[np.ndarray, dict]:
     return frames, meta
 
 
+@pytest.mark.slow  # heavy; CI runs it (.ci/run: -m slow)
 def test_evaluate_video_writes_one_mp4_per_selected_episode(tmp_path):
     out = tmp_path / "ev"
     args = ["evaluate", "--env", "OpenADTouch-v0", "--policy", "default", "--episodes", "3", "--seed", "4",

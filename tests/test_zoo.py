@@ -28,6 +28,9 @@ from openad_gym.agents.zoo import OpenADRunCallback
 
 torch.set_num_threads(1)
 
+pytestmark = pytest.mark.xdist_group("zoo")  # its module fixture is built once, on one worker
+
+
 ENVS = ("OpenADTouch-v0", "OpenADGrasp-v0")
 ZOO_KEYS = {"policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "callback"}
 # tiny budget for the real env: 2 x 64-step rollouts, per-goal evaluation of 2 episodes every 128 steps
