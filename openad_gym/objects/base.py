@@ -14,6 +14,7 @@ footprint is centred on the z axis. Quaternions are MuJoCo's (w, x, y, z).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -90,7 +91,10 @@ class Region:
 
 @dataclass
 class ObjectInstance:
-    """A concrete object: category, the parameters drawn for it, its parts and labelled regions."""
+    """A concrete object: category, the parameters drawn for it, its parts and labelled regions;
+    or, for a mesh object, its :class:`~openad_gym.objects.mesh.MeshShape` (``shape``: the surface
+    and the labelled points; ``parts`` and ``regions`` are then empty and every geometry and
+    labelling method reads the shape)."""
 
     category: str
     params: dict[str, float]
@@ -98,6 +102,7 @@ class ObjectInstance:
     regions: tuple[Region, ...]
     seed: int | None = None
     meta: dict = field(default_factory=dict)
+    shape: Any = None  # MeshShape | None (objects/mesh.py; trimesh is an optional extra)
 
     # The labelling function ------------------------------------------------------------------
     def soft_labels(self, points: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
@@ -107,6 +112,8 @@ class ObjectInstance:
         only by regions with a normal condition (without them that condition is skipped).
         Affordances the category does not have are always 0.
         """
+        if self.shape is not None:
+            return self.shape.soft_labels(points, normals)
         from openad_gym.objects.labelling import soft_scores
 
         return soft_scores(self.regions, points, normals)
@@ -118,18 +125,24 @@ class ObjectInstance:
     # Geometry ---------------------------------------------------------------------------------
     def sample_surface(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """``n`` area-uniform points on the exposed surface and their outward normals (object frame)."""
+        if self.shape is not None:
+            return self.shape.sample_surface(n, rng)
         from openad_gym.objects.geometry import sample_exposed_surface
 
         return sample_exposed_surface(self.parts, n, rng)
 
     def normals_at(self, points: np.ndarray) -> np.ndarray:
         """Outward unit normals of the surface at (or near) ``points`` (object frame)."""
+        if self.shape is not None:
+            return self.shape.normals_at(points)
         from openad_gym.objects.geometry import surface_normals
 
         return surface_normals(self.parts, points)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned bounding box (lo, hi) of all parts in the object frame."""
+        if self.shape is not None:
+            return self.shape.bounds()
         from openad_gym.objects.geometry import parts_bounds
 
         return parts_bounds(self.parts)

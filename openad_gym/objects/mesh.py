@@ -193,6 +193,13 @@ class MeshShape:
         points, face = _trimesh().sample.sample_surface(mesh, n, seed=int(rng.integers(2**31)))
         return np.asarray(points), np.asarray(mesh.face_normals[face])
 
+    def normals_at(self, points: np.ndarray) -> np.ndarray:
+        """Outward unit normals at (or near) ``points``: those of the nearest face sample."""
+        from scipy.spatial import cKDTree
+
+        surface, normals = self.sample_surface(CHECK_SAMPLES, np.random.default_rng(0))
+        return normals[cKDTree(surface).query(np.asarray(points, dtype=float).reshape(-1, 3), k=1)[1]]
+
     def soft_labels(self, points: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
         """(N, 18) scores of surface ``points`` (object frame): :meth:`LabelledPoints.scores`."""
         return self.labels.scores(points)

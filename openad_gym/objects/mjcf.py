@@ -42,6 +42,11 @@ def add_object(spec_or_body: mujoco.MjSpec | mujoco.MjsBody, obj: ObjectInstance
     body = parent.add_body(name=name, pos=[float(v) for v in pos], quat=[float(v) for v in quat])
     if free:
         body.add_freejoint(name=f"{name}/free")
+    if obj.shape is not None:
+        if not isinstance(spec_or_body, mujoco.MjSpec):
+            raise ValueError("add_object: a mesh object needs the MjSpec (its meshes are the spec's assets)")
+        _add_mesh_geoms(spec_or_body, body, obj, name, condim)
+        return body
     for part in obj.parts:
         body.add_geom(
             name=f"{name}/{part.name}",
@@ -57,6 +62,30 @@ def add_object(spec_or_body: mujoco.MjSpec | mujoco.MjsBody, obj: ObjectInstance
             rgba=[float(v) for v in part.rgba],
         )
     return body
+
+
+MESH_DENSITY = 700.0
+"""kg / m^3 of a mesh object without a ``density`` in its ``meta`` (the procedural parts' default)."""
+MESH_FRICTION = 0.8
+MESH_RGBA = (0.7, 0.7, 0.7, 1.0)
+
+
+def _add_mesh_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: ObjectInstance, name: str, condim: int) -> None:
+    """The visual surface (seen by cameras, no contacts, no mass) and the convex collision pieces
+    (contacts, mass and inertia from the density; hidden in geom group 3) of a mesh object."""
+    from openad_gym.objects.convex import convex_pieces
+
+    shape = obj.shape
+    density = float(obj.meta.get("density", MESH_DENSITY))
+    spec.add_mesh(name=f"{name}/surface", uservert=shape.vertices.ravel().tolist(),
+                  userface=shape.faces.ravel().tolist())
+    body.add_geom(name=f"{name}/surface", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}/surface",
+                  contype=0, conaffinity=0, density=0.0, rgba=list(MESH_RGBA), group=0)
+    for i, (v, f) in enumerate(convex_pieces(shape.vertices, shape.faces)):
+        spec.add_mesh(name=f"{name}/piece{i}", uservert=v.ravel().tolist(), userface=f.ravel().tolist())
+        body.add_geom(name=f"{name}/piece{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}/piece{i}",
+                      density=density, friction=[MESH_FRICTION, TORSION_FRICTION, ROLLING_FRICTION], condim=condim,
+                      contype=1, conaffinity=1, rgba=[0.5, 0.5, 0.5, 0.0], group=3)
 
 
 def object_geom_ids(model: mujoco.MjModel, name: str = "object") -> np.ndarray:

@@ -1,0 +1,81 @@
+"""Collision geometry of a mesh shape: a convex decomposition (CoACD), computed once and cached.
+
+MuJoCo collides a mesh geom as its convex hull, so a concave shape (a mug, a bowl) needs convex
+pieces to keep its inside open. :func:`convex_pieces` runs CoACD (``coacd`` from PyPI) on the
+shape's surface and stores the pieces under the cache folder, keyed by the SHA-256 of the mesh's
+vertices, faces and the decomposition settings: the same mesh is decomposed once per machine.
+The cache folder is ``$OPENAD_GYM_CACHE/convex`` (default ``~/.cache/openad-gym/convex``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from openad_gym.atomic import write_bytes
+
+
+@dataclass(frozen=True)
+class DecompositionSettings:
+    """CoACD's settings (its ``threshold`` is the concavity allowed, relative to the shape's size)."""
+
+    threshold: float = 0.05
+    max_convex_hull: int = 24
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.threshold <= 1.0):
+            raise ValueError(f"DecompositionSettings.threshold must lie in (0, 1], got {self.threshold!r}")
+        if self.max_convex_hull == 0 or self.max_convex_hull < -1:
+            raise ValueError(f"DecompositionSettings.max_convex_hull must be -1 (no limit) or >= 1, "
+                             f"got {self.max_convex_hull!r}")
+
+
+def cache_folder() -> Path:
+    """Where convex decompositions are kept (``$OPENAD_GYM_CACHE/convex``, default ``~/.cache/openad-gym/convex``)."""
+    root = os.environ.get("OPENAD_GYM_CACHE") or Path.home() / ".cache" / "openad-gym"
+    return Path(root) / "convex"
+
+
+def mesh_key(vertices: np.ndarray, faces: np.ndarray, settings: DecompositionSettings) -> str:
+    """The cache key of a decomposition: the mesh's arrays and the settings, hashed."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(repr(sorted(asdict(settings).items())).encode())
+    return h.hexdigest()
+
+
+def convex_pieces(vertices: np.ndarray, faces: np.ndarray, settings: DecompositionSettings = DecompositionSettings(),
+                  cache: Path | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Convex pieces ``(vertices, faces)`` of a closed surface mesh, from the cache or CoACD."""
+    folder = cache_folder() if cache is None else Path(cache)
+    path = folder / f"{mesh_key(vertices, faces, settings)}.npz"
+    if path.is_file():
+        with np.load(path) as f:
+            count = int(f["count"])
+            return [(f[f"v{i}"], f[f"f{i}"]) for i in range(count)]
+    pieces = _decompose(vertices, faces, settings)
+    buffer = io.BytesIO()
+    arrays = {"count": np.array(len(pieces))}
+    for i, (v, f) in enumerate(pieces):
+        arrays[f"v{i}"], arrays[f"f{i}"] = v, f
+    np.savez(buffer, **arrays)
+    write_bytes(path, buffer.getvalue())  # whole or not at all: a killed run leaves no half file
+    return pieces
+
+
+def _decompose(vertices: np.ndarray, faces: np.ndarray, s: DecompositionSettings) -> list[tuple[np.ndarray, np.ndarray]]:
+    try:
+        import coacd
+    except ImportError as err:  # pragma: no cover - the extra is installed by scripts/setup.sh
+        raise ImportError("mesh objects need coacd for their collision pieces: pip install 'openad-gym[objects]'") from err
+    coacd.set_log_level("error")
+    mesh = coacd.Mesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
+    parts = coacd.run_coacd(mesh, threshold=s.threshold, max_convex_hull=s.max_convex_hull, seed=s.seed)
+    return [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in parts]
