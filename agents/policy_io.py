@@ -33,7 +33,7 @@ META_FILE = "policy.json"
 
 EVALUATION_KEYWORDS: frozenset[str] = frozenset({
     "perception", "checkpoint", "detector", "label_set",  # how the goal region is perceived
-    "goal_set", "categories",                              # which goals / objects are drawn
+    "goal_set", "categories", "objects",                   # which goals / objects are drawn
     "render_mode", "render_size", "render_mask",          # what is recorded
 })
 """Env keywords that are the evaluator's choice: they may differ from the policy's ``policy.json``.

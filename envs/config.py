@@ -71,7 +71,8 @@ class EnvConfig:
     checkpoint: str = "default"  # path of a detector checkpoint, or the shipped "default"
     label_set: str = "goal+none"  # detector labels per goal, see envs/affordance_view.py
     goal_set: Any = "train"  # "train" | "synonyms" | "all" | a goal file | [(phrase, affordance), ...]
-    categories: tuple[str, ...] | None = None  # default: vocabulary.TABLETOP_CATEGORIES
+    categories: tuple[str, ...] | None = None  # default: vocabulary.TABLETOP_CATEGORIES (with objects: the library's)
+    objects: str | None = None  # a mesh object library folder (docs/objects.md) to draw objects from instead
     num_points: int = 2048  # points of the perceived cloud (and of the pointcloud observation)
     top_k: int = 16  # region points in the state observation
     goal_embedding: bool = False  # add the goal phrase's text embedding to the observation
@@ -130,7 +131,12 @@ class EnvConfig:
         self.object_y = _check_range("object_y", self.object_y)
         if self.scene is not None and not isinstance(self.scene, SceneConfig):
             raise ValueError(f"scene must be a SceneConfig or None, got {type(self.scene).__name__}")
-        self.categories = _check_categories(self.categories)
+        if self.objects is not None:
+            if not isinstance(self.objects, (str, os.PathLike)) or not os.path.isdir(self.objects):
+                raise ValueError(f"objects must be an object library folder (docs/objects.md), got {self.objects!r}")
+            self.objects = os.fspath(self.objects)
+        if self.objects is None or self.categories is not None:  # else the library's categories (envs/sampler.py)
+            self.categories = _check_categories(self.categories)
         scene = self.scene or SceneConfig()
         for x in self.object_x:
             for y in self.object_y:  # the corners of the placement box bound every draw

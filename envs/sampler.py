@@ -80,9 +80,16 @@ class EpisodeSampler:
                  task_name: str = "this env", reachable_goals: bool = True,
                  object_x: tuple[float, float] = (0.52, 0.7), object_y: tuple[float, float] = (-0.15, 0.15),
                  scene: SceneConfig | None = None, goal_set_name: Any = None, require_drawable: bool = True,
-                 unreachable: frozenset[tuple[str, str]] = UNREACHABLE) -> None:
+                 unreachable: frozenset[tuple[str, str]] = UNREACHABLE, library: Any = None) -> None:
         self.unreachable = frozenset(unreachable)  # (category, affordance) pairs the task never draws
         self.goals = restrict_goals(goals, task_affordances, task_name)
+        self.library = library  # an ObjectLibrary (objects/library.py) the objects come from, or None: procedural
+        if library is not None:
+            categories = library.categories if categories is None else categories
+            missing = [c for c in categories if c not in library.categories]
+            if missing:
+                raise ValueError(f"categories {missing} have no object in the library {library.folder} "
+                                 f"(it has {list(library.categories)})")
         self.categories = tuple(categories)
         self.task_affordances = task_affordances
         self.task_name = task_name
@@ -100,10 +107,16 @@ class EpisodeSampler:
     def from_config(cls, cfg: EnvConfig, task_affordances: tuple[str, ...] | None = None,
                     task_name: str = "this env",
                     unreachable: frozenset[tuple[str, str]] = UNREACHABLE) -> "EpisodeSampler":
-        """The sampler of an env made with ``cfg`` (its goal set cut down to the task's affordances)."""
+        """The sampler of an env made with ``cfg`` (its goal set cut down to the task's affordances;
+        with ``cfg.objects``, the library is read and checked here, before any episode)."""
+        library = None
+        if cfg.objects is not None:
+            from openad_gym.objects.library import ObjectLibrary
+
+            library = ObjectLibrary(cfg.objects)
         return cls(resolve_goal_set(cfg.goal_set), cfg.categories, task_affordances, task_name,
                    cfg.reachable_goals, cfg.object_x, cfg.object_y, cfg.scene, goal_set_name=cfg.goal_set,
-                   unreachable=unreachable)
+                   unreachable=unreachable, library=library)
 
     # The env's draw -------------------------------------------------------------------------------
     def draw(self, rng: np.random.Generator, options: dict) -> EpisodeDraw:
@@ -112,7 +125,13 @@ class EpisodeSampler:
 
         category, goal = self.choose_goal(rng, options)
         obj_rng = np.random.default_rng(int(rng.integers(SEED_HIGH)))
-        obj = make_object(category, obj_rng, options.get("object_params"))
+        if self.library is None:
+            obj = make_object(category, obj_rng, options.get("object_params"))
+        elif "object_params" in options:
+            raise ValueError("reset option 'object_params' sets a procedural object's parameters; this env draws "
+                             f"from the object library {self.library.folder}")
+        else:
+            obj = self.library.draw(category, obj_rng)
         pose = self.choose_pose(rng, options)
         return EpisodeDraw(category, goal, obj, pose, truth_seed=int(rng.integers(SEED_HIGH)))
 

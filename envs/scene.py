@@ -224,8 +224,8 @@ class Scene:
         """
         if not isinstance(obj, ObjectInstance):
             raise ValueError(f"set_object expects an ObjectInstance, got {type(obj).__name__}")
-        if not obj.parts:
-            raise ValueError(f"object {obj.category!r} has no parts")
+        if not obj.parts and obj.shape is None:
+            raise ValueError(f"object {obj.category!r} has no parts and no mesh shape")
         p = np.asarray(pos, dtype=float).ravel()
         if p.size == 2:
             p = np.array([p[0], p[1], self.config.table_top_z])
@@ -235,6 +235,8 @@ class Scene:
         old = self._spec.worldbody.find_child(OBJECT_BODY) if self.object is not None else None
         if old is not None:
             self._spec.delete(old)
+            for mesh in [m for m in self._spec.meshes if m.name.startswith(f"{OBJECT_BODY}/")]:
+                self._spec.delete(mesh)  # a mesh object's assets go with it
         self._add_object_body(obj, p, float(yaw))
         self.object = obj
         self._compile()

@@ -130,6 +130,8 @@ def goal_scores(obj: ObjectInstance, affordance: str, points: np.ndarray,
     ``normals``, the analytic ones (``obj.normals_at``) are computed only when one of those
     regions has a normal condition: most have none, and the normals cost the most.
     """
+    if obj.shape is not None:  # a mesh object: its labelled points (objects/mesh.py)
+        return obj.soft_labels(points, normals)[:, AFFORDANCES.index(affordance)]
     regions = [r for r in obj.regions if r.affordance == affordance]
     if normals is None and any(r.normal is not None or r.inward or r.outward for r in regions):
         normals = obj.normals_at(points)

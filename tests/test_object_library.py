@@ -1,4 +1,4 @@
-"""Object libraries (openad_gym/objects/library.py): a folder of mesh objects, checked when opened."""
+"""Object libraries (openad_gym/objects/library.py): mesh objects drawn by the envs, bad ones named."""
 
 import json
 
@@ -32,6 +32,39 @@ def write_library(folder, entries=None, labels=None, mesh=None):
     entry = {"name": "cup", "category": "Mug", "mesh": "cup.obj", "labels": "cup.npz", "density": 500}
     (folder / "objects.json").write_text(json.dumps({"objects": entries or [entry]}))
     return folder
+
+
+def test_a_library_cup_is_drawn_perceived_and_stepped_in_the_env(tmp_path, monkeypatch):
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+
+    monkeypatch.setenv("OPENAD_GYM_CACHE", str(tmp_path / "cache"))
+    lib = write_library(tmp_path / "lib")
+    env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256, objects=str(lib))
+    assert env.unwrapped.sampler.categories == ("Mug",)
+    obs, info = env.reset(seed=0, options={"goal": "contain", "object_pose": (0.6, 0.0, 0.0)})
+    assert info["category"] == "Mug" and info["goal_reachable"] and info["goal_observable"]
+    u = env.unwrapped
+    assert u.episode.obj.shape is not None and u.view.in_region.any()  # the oracle mask from the cup's labels
+    for _ in range(10):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        assert np.isfinite(r) and obs in env.observation_space
+    with pytest.raises(ValueError, match="reset option 'object_params' sets a procedural object's parameters"):
+        env.reset(seed=0, options={"object_params": {"radius": 0.04}})
+    env.close()
+
+
+def test_the_env_refuses_a_library_path_that_is_not_a_folder_and_a_category_it_lacks(tmp_path):
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+
+    with pytest.raises(ValueError, match="objects must be an object library folder"):
+        gym.make("OpenADTouch-v0", perception="oracle", objects=str(tmp_path / "nowhere"))
+    lib = write_library(tmp_path / "lib")
+    with pytest.raises(ValueError, match=r"categories \['Bowl'\] have no object in the library"):
+        gym.make("OpenADTouch-v0", perception="oracle", objects=str(lib), categories=["Bowl"])
 
 
 def entry(**change):
