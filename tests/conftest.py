@@ -36,6 +36,13 @@ from openad_gym.objects.base import ObjectInstance, Part, Region
 from openad_gym.vocabulary import AFFORDANCES
 
 TOY_ID = "ToyTouch-v0"
+@pytest.fixture(scope="session", autouse=True)
+def _convex_cache(tmp_path_factory):
+    """Mesh objects' convex pieces (objects/convex.py) go to a folder of the session, not ~/.cache."""
+    os.environ["OPENAD_GYM_CACHE"] = str(tmp_path_factory.mktemp("openad_gym_cache"))
+    yield
+
+
 TOOL_AT_YAW_0 = np.diag([-1.0, 1.0, -1.0])
 """The top-down tool frame at yaw 0 in the world (openad_gym/transforms.py)."""
 TOY_OTHER_ID = "ToyReach-v0"

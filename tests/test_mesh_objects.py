@@ -9,6 +9,8 @@ from openad_gym.objects.mesh import LabelledPoints, MeshAlignment, MeshShape  # 
 from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS  # noqa: E402
 
 GRASP = AFFORDANCES.index("grasp")
+FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterations": 20}
+"""Coarse, quick CoACD settings for the tests (the default decomposition takes 10-20 s a cup)."""
 
 
 def box_with_top_labels(extents=(0.06, 0.04, 0.10), centre=(0.3, -0.2, 0.5), n=4000, seed=0):
@@ -89,52 +91,55 @@ def test_a_missing_mesh_an_unknown_format_and_labels_for_another_mesh_are_named(
         MeshAlignment(up="w")
 
 
-def cup_mesh(radius=0.04, height=0.09, wall=0.005, bottom=0.008, sections=32):
+def cup_mesh(radius=0.04, height=0.09, wall=0.005, bottom=0.008, sections=16):
     """A closed cup (a solid of revolution): outer wall, rim, inner wall and an inner floor."""
     profile = np.array([[0.0, 0.0], [radius, 0.0], [radius, height], [radius - wall, height],
                         [radius - wall, bottom], [0.0, bottom]])
     return trimesh.creation.revolve(profile, sections=sections)
 
 
-def cup_object(tmp_path, monkeypatch):
+def cup_object():
     from openad_gym.objects.base import ObjectInstance
 
-    monkeypatch.setenv("OPENAD_GYM_CACHE", str(tmp_path / "cache"))
     cup = cup_mesh()
     pts, _ = trimesh.sample.sample_surface(cup, 3000, seed=0)
     inside = (np.hypot(pts[:, 0], pts[:, 1]) < 0.0351) & (pts[:, 2] > 0.0079)
     labels = np.where(inside, TRAIN_LABELS.index("contain"), TRAIN_LABELS.index("none"))
     shape = MeshShape.from_arrays(cup.vertices, cup.faces, LabelledPoints.from_labels(pts, labels))
-    return ObjectInstance("Mug", {}, (), (), meta={"density": 500.0}, shape=shape)
+    return ObjectInstance("Mug", {}, (), (), meta={"density": 500.0, "convex": FAST}, shape=shape)
 
 
 def test_the_convex_pieces_are_computed_once_and_cached_by_the_mesh_hash(tmp_path):
     from openad_gym.objects.convex import DecompositionSettings, convex_pieces
 
-    cup = cup_mesh()
-    first = convex_pieces(cup.vertices, cup.faces, cache=tmp_path)
+    cup, fast = cup_mesh(sections=12), DecompositionSettings(**FAST)
+    first = convex_pieces(cup.vertices, cup.faces, fast, cache=tmp_path)
     files = sorted(tmp_path.iterdir())
     assert len(files) == 1 and files[0].suffix == ".npz" and len(first) >= 3  # concave: more than one hull
-    again = convex_pieces(cup.vertices, cup.faces, cache=tmp_path)
+    again = convex_pieces(cup.vertices, cup.faces, fast, cache=tmp_path)
     assert len(again) == len(first) and all(np.array_equal(a[0], b[0]) for a, b in zip(first, again))
-    convex_pieces(cup.vertices, cup.faces, DecompositionSettings(threshold=0.1), cache=tmp_path)
+    convex_pieces(cup.vertices, cup.faces, DecompositionSettings(**{**FAST, "threshold": 0.2}), cache=tmp_path)
     assert len(list(tmp_path.iterdir())) == 2  # other settings: another entry
     with pytest.raises(ValueError, match="threshold must lie in"):
         DecompositionSettings(threshold=0.0)
 
 
-def test_a_mesh_cup_rests_on_the_table_weighs_what_its_density_says_and_is_open_inside(tmp_path, monkeypatch):
+def test_a_mesh_cup_rests_on_the_table_weighs_what_its_density_says_and_is_open_inside():
     import mujoco
 
     from openad_gym.objects.mjcf import standalone_spec
 
-    obj = cup_object(tmp_path, monkeypatch)
+    obj = cup_object()
     np.testing.assert_allclose(obj.bounds()[0][2], 0.0, atol=1e-9)
     model = standalone_spec(obj).compile()
     data = mujoco.MjData(model)
     body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
-    volume = cup_mesh().volume
-    assert model.body_mass[body] == pytest.approx(500.0 * volume, rel=0.15)  # the convex pieces' volume
+    from openad_gym.objects.convex import DecompositionSettings, convex_pieces
+
+    pieces = convex_pieces(obj.shape.vertices, obj.shape.faces, DecompositionSettings(**FAST))  # cached
+    volume = sum(trimesh.Trimesh(v, f).convex_hull.volume for v, f in pieces)
+    assert model.body_mass[body] == pytest.approx(500.0 * volume, rel=1e-3)  # density x the pieces' volume
+    assert volume == pytest.approx(cup_mesh().volume, rel=0.6)  # coarse pieces (FAST) round the inner corners
     start = data.xpos[body].copy()
     for _ in range(500):  # 1 s
         mujoco.mj_step(model, data)
@@ -148,6 +153,6 @@ def test_a_mesh_cup_rests_on_the_table_weighs_what_its_density_says_and_is_open_
     assert 0.2 - hit < 0.02, hit  # the floor at about 8 mm, far below the 9 cm rim
     geomid = np.zeros(1, dtype=np.int32)
     seen = mujoco.mj_ray(model, data, origin, down, None, 0, -1, geomid)  # what a camera sees: the surface
-    assert model.geom_group[geomid[0]] == 0 and abs(seen - hit) < 0.005  # (the pieces are transparent to rays)
+    assert model.geom_group[geomid[0]] == 0 and abs(seen - hit) < 0.01  # (the pieces are transparent to rays)
     scores = obj.soft_labels(np.array([[0.0, 0.0, 0.0085], [0.0, 0.0, 0.0]]))[:, AFFORDANCES.index("contain")]
     assert scores[0] > 0.9 and scores[1] < 0.1  # the inner floor contains; the outer bottom does not

@@ -11,10 +11,14 @@ from openad_gym.objects.library import ObjectLibrary  # noqa: E402
 from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS  # noqa: E402
 
 
+FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterations": 20}
+"""Coarse, quick CoACD settings for the tests (the default decomposition takes 10-20 s a cup)."""
+
+
 def cup(radius=0.04, height=0.09, wall=0.005, bottom=0.008):
     profile = np.array([[0.0, 0.0], [radius, 0.0], [radius, height], [radius - wall, height],
                         [radius - wall, bottom], [0.0, bottom]])
-    return trimesh.creation.revolve(profile, sections=32)
+    return trimesh.creation.revolve(profile, sections=16)
 
 
 def write_library(folder, entries=None, labels=None, mesh=None):
@@ -29,17 +33,16 @@ def write_library(folder, entries=None, labels=None, mesh=None):
     hard = np.full(len(pts), TRAIN_LABELS.index("none"))
     hard[inside], hard[outer] = TRAIN_LABELS.index("contain"), TRAIN_LABELS.index("wrap_grasp")
     np.savez(folder / "cup.npz", points=pts, labels=hard if labels is None else labels)
-    entry = {"name": "cup", "category": "Mug", "mesh": "cup.obj", "labels": "cup.npz", "density": 500}
+    entry = {"name": "cup", "category": "Mug", "mesh": "cup.obj", "labels": "cup.npz", "density": 500, "convex": FAST}
     (folder / "objects.json").write_text(json.dumps({"objects": entries or [entry]}))
     return folder
 
 
-def test_a_library_cup_is_drawn_perceived_and_stepped_in_the_env(tmp_path, monkeypatch):
+def test_a_library_cup_is_drawn_perceived_and_stepped_in_the_env(tmp_path):
     import gymnasium as gym
 
     import openad_gym  # noqa: F401
 
-    monkeypatch.setenv("OPENAD_GYM_CACHE", str(tmp_path / "cache"))
     lib = write_library(tmp_path / "lib")
     env = gym.make("OpenADTouch-v0", perception="oracle", num_points=256, objects=str(lib))
     assert env.unwrapped.sampler.categories == ("Mug",)
@@ -80,6 +83,7 @@ def entry(**change):
     ([entry(labels=None)], r"object 'cup': field 'labels' is missing"),
     ([entry(scale=-1.0)], r"object 'cup': MeshAlignment.scale must be a positive number"),
     ([entry(), entry()], r"object names \['cup'\] appear more than once"),
+    ([entry(convex={"threshold": 2.0})], r"object 'cup': field 'convex': .*threshold must lie in"),
     ([entry(category="Knife")], r"object 'cup': field 'labels' names \['contain', 'wrap_grasp'\], which a Knife does not"),
 ])
 def test_a_bad_manifest_entry_is_named(tmp_path, entries, match):
@@ -106,8 +110,7 @@ def test_labels_for_another_mesh_an_open_mesh_and_an_unknown_label_are_named(tmp
         ObjectLibrary(folder)
 
 
-def test_a_good_library_opens_by_category_and_draws_mesh_objects(tmp_path, monkeypatch):
-    monkeypatch.setenv("OPENAD_GYM_CACHE", str(tmp_path / "cache"))
+def test_a_good_library_opens_by_category_and_draws_mesh_objects(tmp_path):
     lib = ObjectLibrary(write_library(tmp_path / "lib"))
     assert lib.categories == ("Mug",) and [o.name for o in lib.objects] == ["cup"]
     obj = lib.draw("Mug", np.random.default_rng(0))

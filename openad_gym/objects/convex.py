@@ -22,10 +22,13 @@ from openad_gym.atomic import write_bytes
 
 @dataclass(frozen=True)
 class DecompositionSettings:
-    """CoACD's settings (its ``threshold`` is the concavity allowed, relative to the shape's size)."""
+    """CoACD's settings (its ``threshold`` is the concavity allowed, relative to the shape's size);
+    a mesh object takes its own from ``meta["convex"]`` (a library entry's ``convex`` field)."""
 
     threshold: float = 0.05
     max_convex_hull: int = 24
+    resolution: int = 2000       # surface samples CoACD measures concavity on
+    mcts_iterations: int = 150   # its search per cut (fewer: faster, coarser cuts)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -34,6 +37,9 @@ class DecompositionSettings:
         if self.max_convex_hull == 0 or self.max_convex_hull < -1:
             raise ValueError(f"DecompositionSettings.max_convex_hull must be -1 (no limit) or >= 1, "
                              f"got {self.max_convex_hull!r}")
+        for name in ("resolution", "mcts_iterations"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ValueError(f"DecompositionSettings.{name} must be a whole number >= 1, got {getattr(self, name)!r}")
 
 
 def cache_folder() -> Path:
@@ -77,5 +83,6 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, s: DecompositionSettings
         raise ImportError("mesh objects need coacd for their collision pieces: pip install 'openad-gym[objects]'") from err
     coacd.set_log_level("error")
     mesh = coacd.Mesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
-    parts = coacd.run_coacd(mesh, threshold=s.threshold, max_convex_hull=s.max_convex_hull, seed=s.seed)
+    parts = coacd.run_coacd(mesh, threshold=s.threshold, max_convex_hull=s.max_convex_hull, resolution=s.resolution,
+                            mcts_iterations=s.mcts_iterations, seed=s.seed)
     return [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in parts]

@@ -7,7 +7,8 @@
 
 ``mesh`` and ``labels`` are paths relative to the folder (labels: an ``.npz`` of points and a
 label matrix, :meth:`~openad_gym.objects.mesh.LabelledPoints.from_npz`); ``scale``, ``up``,
-``density`` (kg/m^3) and ``radius`` (m, the labels' reach) are optional. The whole library is
+``density`` (kg/m^3), ``radius`` (m, the labels' reach) and ``convex`` (the collision pieces'
+CoACD settings, :class:`~openad_gym.objects.convex.DecompositionSettings`) are optional. The whole library is
 read and checked when it is opened, before any episode: an unknown field, a category outside the
 vocabulary, a missing file, labels off the mesh or naming an affordance the category does not
 have, or a mesh that is not closed (its collision pieces need a watertight surface) is a
@@ -24,12 +25,13 @@ from typing import Any
 import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
+from openad_gym.objects.convex import DecompositionSettings
 from openad_gym.objects.mesh import LabelledPoints, MeshAlignment, MeshShape, _trimesh
 from openad_gym.vocabulary import AFFORDANCES, CATEGORIES, CATEGORY_AFFORDANCES
 
 MANIFEST = "objects.json"
 FIELDS = {"name": str, "category": str, "mesh": str, "labels": str, "scale": (int, float), "up": str,
-          "density": (int, float), "radius": (int, float)}
+          "density": (int, float), "radius": (int, float), "convex": dict}
 REQUIRED = ("name", "category", "mesh", "labels")
 LABEL_FLOOR = 0.5
 """A labelled point counts as carrying an affordance from this score on (the category check)."""
@@ -43,10 +45,11 @@ class LibraryObject:
     category: str
     shape: MeshShape
     density: float
+    convex: dict
 
     def instance(self) -> ObjectInstance:
-        return ObjectInstance(self.category, {}, (), (), meta={"density": self.density, "library_object": self.name},
-                              shape=self.shape)
+        return ObjectInstance(self.category, {}, (), (), shape=self.shape,
+                              meta={"density": self.density, "convex": dict(self.convex), "library_object": self.name})
 
 
 class ObjectLibrary:
@@ -124,4 +127,9 @@ class ObjectLibrary:
         density = float(entry.get("density", 700.0))
         if not density > 0:
             raise ValueError(f"{where}: field 'density' must be > 0 kg/m^3, got {density}")
-        return LibraryObject(name, category, shape, density)
+        convex = dict(entry.get("convex", {}))
+        try:
+            DecompositionSettings(**convex)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{where}: field 'convex': {err}") from None
+        return LibraryObject(name, category, shape, density, convex)
