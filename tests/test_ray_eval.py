@@ -46,7 +46,7 @@ def _report(folder: Path) -> dict:
     return {"summary": summary, "csv": csvs, "png": sorted(p.name for p in folder.glob("*.png"))}
 
 
-@pytest.mark.parametrize("policy", ["scripted", "random"])
+@pytest.mark.parametrize("policy", ["scripted", pytest.param("random", marks=pytest.mark.slow)])
 def test_ray_records_and_report_match_the_local_run_per_seed(policy, tmp_path):
     video = int(policy == "scripted" and _has_video())  # videos too: recorded on the workers, written here
     local = evaluate(EvalSettings(policy=policy, out=tmp_path / "local", video=video, **COMMON))
@@ -170,6 +170,7 @@ def _cli_evaluate_on(address: str, cwd: Path) -> tuple[subprocess.CompletedProce
     return proc, time.time() - start
 
 
+@pytest.mark.slow  # a fresh process; CI runs it (.ci/run: -m slow)
 def test_unreachable_address_fails_fast_naming_it(tmp_path):
     """The command line, in a fresh process (no Ray running there), against a port nobody serves."""
     address = f"127.0.0.1:{_closed_port()}"

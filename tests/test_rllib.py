@@ -1,7 +1,8 @@
 """``openad-gym train --backend rllib``: RLlib PPO with env runners, its checkpoints, and the evaluator.
 
 RLlib pins an older Gymnasium than the main venv's, so these tests run in ``.venv-rllib``
-(``scripts/test.sh`` runs them there after the main suite); elsewhere they are skipped.
+(``bash scripts/test.sh -m slow`` runs them there, after the main venv's slow tests; CI does);
+elsewhere they are skipped.
 A tiny run on the real ``OpenADTouch-v0`` (state observation, oracle perception): two
 iterations of 100 env steps on one env runner, on a local ``ray.init(num_cpus=2)``.
 """
@@ -17,6 +18,8 @@ pytest.importorskip("ray.rllib", reason="RLlib is not installed here (scripts/se
                                         "with it; pip install 'openad-gym[rllib]')")
 import ray  # noqa: E402
 import torch  # noqa: E402
+
+pytestmark = pytest.mark.slow  # RLlib's own venv and a local Ray: CI runs these with the slow tests
 
 from openad_gym.agents.envs import make_env  # noqa: E402
 from openad_gym.agents.evaluate import EvalSettings, evaluate  # noqa: E402

@@ -119,6 +119,7 @@ def test_a_zoo_yaml_for_another_env_is_refused_naming_both_env_ids(tmp_path, toy
     assert not out.exists()
 
 
+@pytest.mark.slow  # a fresh process; CI runs it (.ci/run: -m slow)
 def test_the_zoo_itself_refuses_another_envs_yaml_with_a_traceback(tmp_path):
     path = _write(tmp_path, {"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 1000}})
     res = _python_m("rl_zoo3.train", "--algo", "ppo", "--env", "OpenADTouch-v0", "--gym-packages", "openad_gym",
@@ -205,6 +206,7 @@ def test_openad_gym_evaluate_takes_the_zoo_runs_policy_folder(zoo_run, tmp_path)
     assert overall["n"] == 2 and overall["mean_length"] > 0
 
 
+@pytest.mark.slow  # a fresh process; CI runs it (.ci/run: -m slow)
 def test_zoo_enjoy_replays_the_trained_agent(zoo_run, tmp_path):
     logs, _ = zoo_run
     res = _python_m("rl_zoo3.enjoy", "--algo", "ppo", "--env", "OpenADTouch-v0", "--gym-packages", "openad_gym",
