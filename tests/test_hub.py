@@ -44,6 +44,7 @@ def _sampled_obs(space, n=16):
     return [space.sample() for _ in range(n)]
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_export_writes_the_huggingface_sb3_layout(tmp_path, report):
     from huggingface_hub import metadata_load
     from huggingface_hub.repocard_data import model_index_to_eval_results
@@ -85,6 +86,7 @@ def test_export_writes_the_huggingface_sb3_layout(tmp_path, report):
         sorted(round(100 * g["rate"], 2) for g in overall.values())
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_round_trip_gives_the_same_policy_and_the_same_evaluation(tmp_path, report):
     src = shipped_policy_dir(ENV)
     hub = export_hub(src, tmp_path / "hub", REPO, [report]).out
@@ -105,6 +107,7 @@ def test_round_trip_gives_the_same_policy_and_the_same_evaluation(tmp_path, repo
     assert [tuple(e[k] for k in keys) for e in again] == [tuple(e[k] for k in keys) for e in first]
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_a_folder_without_our_policy_json_imports_from_its_zip_name(tmp_path, report):
     hub = export_hub(shipped_policy_dir(ENV), tmp_path / "hub", REPO, [report]).out
     (hub / "policy.json").unlink()  # as a plain huggingface_sb3 upload has it
@@ -147,6 +150,7 @@ def test_shipped_reports_are_the_default_and_bad_input_is_refused(tmp_path, caps
     assert not list(tmp_path.glob(".*tmp"))  # no temporary folders left behind
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_a_report_of_another_env_or_another_policy_is_refused(tmp_path, report, capsys):
     from stable_baselines3 import PPO
 
@@ -194,6 +198,7 @@ def test_a_report_of_another_env_or_another_policy_is_refused(tmp_path, report, 
     assert export_hub(copy_, tmp_path / "hub2", REPO, [elsewhere]).headline.n == 2
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_import_refuses_a_hub_folder_without_the_vecnormalize_it_needs(tmp_path, report):
     hub = export_hub(shipped_policy_dir(ENV), tmp_path / "hub", REPO, [report]).out
     (hub / "vec_normalize.pkl").unlink()
@@ -203,6 +208,7 @@ def test_import_refuses_a_hub_folder_without_the_vecnormalize_it_needs(tmp_path,
     assert not out.exists()
 
 
+@pytest.mark.slow  # on a trained PPO folder; CI runs it (.ci/run: -m slow)
 def test_a_partial_report_is_not_published(tmp_path, report):
     part = tmp_path / "partial"
     shutil.copytree(report, part)

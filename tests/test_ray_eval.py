@@ -46,7 +46,8 @@ def _report(folder: Path) -> dict:
     return {"summary": summary, "csv": csvs, "png": sorted(p.name for p in folder.glob("*.png"))}
 
 
-@pytest.mark.parametrize("policy", ["scripted", pytest.param("random", marks=pytest.mark.slow)])
+@pytest.mark.slow  # Ray workers: CI runs it (.ci/run: -m slow)
+@pytest.mark.parametrize("policy", ["scripted", "random"])
 def test_ray_records_and_report_match_the_local_run_per_seed(policy, tmp_path):
     video = int(policy == "scripted" and _has_video())  # videos too: recorded on the workers, written here
     local = evaluate(EvalSettings(policy=policy, out=tmp_path / "local", video=video, **COMMON))

@@ -173,6 +173,7 @@ def zoo_run(tmp_path_factory) -> tuple[Path, Path]:
     return root / "logs", root / "logs" / "ppo" / "OpenADTouch-v0_1"
 
 
+@pytest.mark.slow  # on a real Zoo training run; CI runs it (.ci/run: -m slow)
 def test_zoo_train_saves_a_model_that_loads_and_our_policy_folders(zoo_run):
     from stable_baselines3 import PPO
 
@@ -192,6 +193,7 @@ def test_zoo_train_saves_a_model_that_loads_and_our_policy_folders(zoo_run):
     assert "rl_zoo3.train" in info["command"] and info["num_timesteps"] == 256 and info["wall_s"] > 0
 
 
+@pytest.mark.slow  # on a real Zoo training run; CI runs it (.ci/run: -m slow)
 def test_openad_gym_evaluate_takes_the_zoo_runs_policy_folder(zoo_run, tmp_path):
     import json
 
@@ -221,6 +223,7 @@ def test_zoo_enjoy_replays_the_trained_agent(zoo_run, tmp_path):
     assert re.search(rf"^{len(lengths)} Episodes$", res.stdout, re.M)
 
 
+@pytest.mark.slow  # on a real Zoo training run; CI runs it (.ci/run: -m slow)
 def test_openad_gym_train_resumes_a_zoo_run_exactly(zoo_run, tmp_path):
     import shutil
 
