@@ -6,7 +6,8 @@ thousands. Casting the full frame at that size costs tens of milliseconds; inste
 turned toward the object's bounding sphere and its field of view narrowed to fit it, from the
 **same optical centre**. The visible surface (the partial view) is therefore exactly the one the
 full-resolution camera sees; only the pixels are spent on the object. The camera's pose and
-field of view are restored afterwards.
+field of view are restored afterwards (the turned axes are written to ``data.cam_xmat`` for
+the capture alone).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from openad_gym.objects.base import ObjectInstance
 from openad_gym.perception.camera import DepthFrame, RayCastDepthCamera
-from openad_gym.transforms import look_at_mat, mat_to_quat
+from openad_gym.transforms import look_at_mat
 
 FILL_MARGIN = 1.08  # field of view this much wider than the bounding sphere
 
@@ -37,21 +38,19 @@ def zoomed_capture(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, o
         fovy = float(model.cam_fovy[camera_id])
     else:
         fovy = math.degrees(2.0 * math.asin(radius / dist)) * FILL_MARGIN
-    body = model.cam_bodyid[camera_id]
-    body_mat = data.xmat[body].reshape(3, 3)
-    quat = mat_to_quat(body_mat.T @ look_at_mat(cam_pos, centre))
-    saved_quat, saved_fovy = model.cam_quat[camera_id].copy(), float(model.cam_fovy[camera_id])
+    # The frame is cast from data.cam_xmat: write the turned axes there for the capture. Setting
+    # model.cam_quat instead would not do: MuJoCo does not recompute the pose of a camera on a
+    # static body (the scene camera's mount) after compilation, so the view would stay unturned.
+    saved_mat, saved_fovy = data.cam_xmat[camera_id].copy(), float(model.cam_fovy[camera_id])
     try:
-        model.cam_quat[camera_id] = quat
+        data.cam_xmat[camera_id] = look_at_mat(cam_pos, centre).ravel()
         model.cam_fovy[camera_id] = min(fovy, 170.0)
-        mujoco.mj_camlight(model, data)
         # one capture per camera: the static-background cache would only cost (same image either way)
         camera = RayCastDepthCamera(model, camera_id, resolution, resolution, static_cache=False)
         frame = camera.capture(data)
     finally:
-        model.cam_quat[camera_id] = saved_quat
+        data.cam_xmat[camera_id] = saved_mat
         model.cam_fovy[camera_id] = saved_fovy
-        mujoco.mj_camlight(model, data)
     return frame
 
 

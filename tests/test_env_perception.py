@@ -196,3 +196,31 @@ def test_the_network_sees_an_fps_sample_when_the_object_has_fewer_pixels_than_th
     head_rows = world[idx[:net], 1] / 0.001
     assert head_rows.min() == 0 and head_rows.max() == rows - 1  # spans every row, not the top 13
     assert len(np.unique(idx[:net])) == net
+
+
+@pytest.mark.parametrize("xy", [(0.52, 0.15), (0.7, -0.15), (0.62, 0.0)])
+def test_zoom_turns_toward_an_object_anywhere_on_the_table(xy):
+    """The zoomed frame is aimed at the object wherever it stands (the corners of the sampler's
+    range included): it fills the frame's middle and is never cropped at the border; the scene
+    camera's pose is left as it was."""
+    import mujoco
+
+    from openad_gym.envs.scene import Scene
+    from openad_gym.envs.zoom import capture_object
+    from openad_gym.objects.registry import make_object
+
+    obj = make_object("Mug", 0)
+    scene = Scene(obj=obj)
+    scene.set_object(obj, xy, 0.0)
+    mujoco.mj_forward(scene.model, scene.data)
+    cam = scene.camera_id
+    mat_before = scene.data.cam_xmat[cam].copy()
+    fovy_before = float(scene.model.cam_fovy[cam])
+    frame = capture_object(scene, obj, 48).depth
+    on_obj = np.isin(frame.geom_id, scene.object_geom_ids)
+    rows, cols = np.nonzero(on_obj)
+    assert on_obj.sum() > 400
+    assert rows.min() > 0 and cols.min() > 0 and rows.max() < 47 and cols.max() < 47  # not cropped
+    assert abs(cols.mean() - 23.5) < 8 and abs(rows.mean() - 23.5) < 8  # aimed at the object
+    np.testing.assert_array_equal(scene.data.cam_xmat[cam], mat_before)
+    assert float(scene.model.cam_fovy[cam]) == fovy_before
