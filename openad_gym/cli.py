@@ -20,6 +20,7 @@ INTERRUPTED = 130
 # (module, what it adds) in the order they appear in --help.
 _COMMAND_MODULES: tuple[str, ...] = (
     "openad_gym.data.commands",        # data build | data show
+    "openad_gym.objects.commands",     # objects export | objects show
     "openad_gym.affordance.commands",  # detector train | eval | show | table
     "openad_gym.agents.commands",      # train | evaluate | demo
 )

@@ -91,8 +91,14 @@ def test_normalisation_statistics_come_from_the_demos(demos, tmp_path):
         vecnorm = pickle.load(f)
     arrays = demo_arrays(load_demos(ID, root))
     for key in ("tcp_pos", "region_centroid", "joint_pos"):
-        np.testing.assert_allclose(vecnorm.obs_rms[key].mean, arrays.observations[key].mean(0), rtol=1e-4, atol=1e-6)
-        np.testing.assert_allclose(vecnorm.obs_rms[key].var, arrays.observations[key].var(0), rtol=1e-3, atol=1e-6)
+        # SB3's running statistics start from a prior (mean 0, variance 1, weight 1e-4) that the
+        # demo steps are pooled with: the expected values pool it too
+        obs = arrays.observations[key].astype(np.float64)
+        n, prior = len(obs), vecnorm.obs_rms[key].count - len(obs)
+        mean, var = obs.mean(0), obs.var(0)
+        pooled_var = (prior * 1.0 + n * var + mean ** 2 * prior * n / (prior + n)) / (prior + n)
+        np.testing.assert_allclose(vecnorm.obs_rms[key].mean, n * mean / (prior + n), rtol=1e-4, atol=1e-7)
+        np.testing.assert_allclose(vecnorm.obs_rms[key].var, pooled_var, rtol=1e-3, atol=1e-8)
     returns = running_returns(arrays.rewards, arrays.episode, 0.98)
     assert vecnorm.ret_rms.var == pytest.approx(returns.var(), rel=1e-3)
 

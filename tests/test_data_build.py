@@ -134,3 +134,58 @@ def test_cli_show_from_data(tmp_path):
     assert main(["data", "show", "--data", str(root), "--out", str(png), "--per-category", "1"]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
     assert main(["data", "show", "--data", str(root), "--out", str(png), "--categories", "Knife"]) == 2
+
+
+@pytest.fixture(scope="module")
+def small_library(tmp_path_factory):
+    pytest.importorskip("trimesh", reason="the objects extra is not installed (pip install 'openad-gym[objects]')")
+    from openad_gym.objects.export import ExportSettings, export_library
+
+    return export_library(tmp_path_factory.mktemp("objects") / "lib", ["Knife", "Mug"], per_category=3,
+                          settings=ExportSettings(points=20_000))
+
+
+def test_a_library_builds_clouds_of_its_objects_split_by_object(tmp_path, small_library):
+    from openad_gym.objects.library import ObjectLibrary
+
+    root = tmp_path / "ds"
+    meta = build_dataset(BuildConfig(root, None, views=1, points=256, workers=2, progress=False, view=SMALL_VIEW,
+                                     objects=small_library))
+    assert meta["categories"] == ["Knife", "Mug"] and meta["shapes_per_category"] == {"Knife": 3, "Mug": 3}
+    assert meta["generator"] == f"object library {small_library}"
+    ids = {s: [c.shape_id for c in read_openad(root / "openad" / f"full_shape_{s}_data.pkl", normalize=False)]
+           for s in ("train", "val", "test")}
+    assert ids == {"train": ["knife_0", "mug_0"], "val": ["knife_1", "mug_1"], "test": ["knife_2", "mug_2"]}
+    library = ObjectLibrary(small_library)
+    for cloud in read_affordancenet(root / "affordancenet" / "full_shape_train_data.pkl", normalize=False):
+        obj = library.named(cloud.shape_id).instance()
+        agree = np.mean(hard_from_soft(obj.soft_labels(cloud.coords)) == hard_from_soft(cloud.soft))
+        assert agree > 0.95  # the clouds carry the library's labels
+    views = read_openad(root / "openad" / "partial_view_train_data.pkl", partial=True, normalize=False)
+    assert [(v.shape_id, v.view_id) for v in views] == [("knife_0", "0"), ("mug_0", "0")]
+    mug = library.named("mug_0").shape
+    from scipy.spatial import cKDTree
+
+    surface, _ = mug.sample_surface(50_000, np.random.default_rng(0))
+    assert cKDTree(surface).query(views[1].coords)[0].max() < 0.003  # the view sees the mesh's surface
+
+
+def test_a_library_build_refuses_counts_and_categories_it_lacks(tmp_path, small_library):
+    with pytest.raises(ValueError, match=r"shapes per category \(4\) counts generated shapes; with an object library"):
+        BuildConfig(tmp_path / "ds", 4, objects=small_library)
+    with pytest.raises(ValueError, match=r"categories \['Bowl'\] have no object in the library"):
+        build_dataset(BuildConfig(tmp_path / "ds", None, categories=("Mug", "Bowl"), objects=small_library,
+                                  progress=False))
+    assert not (tmp_path / "ds").exists()
+
+
+def test_the_cli_builds_from_a_library(tmp_path, capsys, small_library):
+    assert main(["data", "build", "--out", str(tmp_path / "d"), "--objects", str(small_library), "--views", "0",
+                 "--points", "64", "--workers", "1", "--no-progress"]) == 0
+    assert "train 2 shapes, val 2 shapes, test 2 shapes" in capsys.readouterr().out
+    assert main(["data", "build", "--out", str(tmp_path / "e"), "--shapes-per-category", "2", "--objects",
+                 str(small_library)]) == 2
+    assert "counts generated shapes" in capsys.readouterr().err
+    assert main(["data", "build", "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err
+    assert "--shapes-per-category" in err and "--objects" in err

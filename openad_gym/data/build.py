@@ -16,6 +16,7 @@ are streamed to the files in a fixed order, so memory stays flat however large t
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import pickle
@@ -57,7 +58,7 @@ class BuildConfig:
     ``datasets`` extra, and 3 shapes per category or more: an empty Parquet split does not load)."""
 
     out: Path
-    shapes_per_category: int
+    shapes_per_category: int | None
     views: int = 4
     seed: int = 0
     categories: tuple[str, ...] = CATEGORIES
@@ -68,9 +69,20 @@ class BuildConfig:
     progress: bool = True
     factory: str = DEFAULT_FACTORY
     hf: bool = False
+    objects: Path | None = None
 
     def __post_init__(self) -> None:
-        if int(self.shapes_per_category) <= 0:
+        if self.objects is not None:
+            if self.shapes_per_category is not None:
+                raise ValueError(f"shapes per category ({self.shapes_per_category}) counts generated shapes; with "
+                                 f"an object library ({self.objects}) the shapes are its objects: give one or the other")
+            if self.factory != DEFAULT_FACTORY:
+                raise ValueError(f"an object factory ({self.factory}) and an object library ({self.objects}) "
+                                 f"both make the shapes: give one or the other")
+        elif self.shapes_per_category is None:
+            raise ValueError("give the shapes per category to generate (--shapes-per-category) or an object "
+                             "library whose objects are the shapes (--objects)")
+        elif int(self.shapes_per_category) <= 0:
             raise ValueError(f"shapes per category must be > 0, got {self.shapes_per_category}")
         if int(self.views) < 0:
             raise ValueError(f"views must be >= 0, got {self.views}")
@@ -87,7 +99,7 @@ class BuildConfig:
             check_category(c)
         if len(set(self.categories)) != len(self.categories):
             raise ValueError(f"categories repeat: {list(self.categories)}")
-        if self.hf:
+        if self.hf and self.objects is None:
             empty = [s for s, k in split_counts(int(self.shapes_per_category)).items() if k == 0]
             if empty:
                 need = next(n for n in range(1, 100) if all(split_counts(n).values()))
@@ -132,6 +144,17 @@ class _ShapeTask:
     points: int
     view: ViewConfig
     factory: str
+    total: int = 0            # shapes of the category (the split of ``index`` among them)
+    objects: str | None = None  # the object library the shape is from, and its name there
+    name: str | None = None
+
+
+@functools.lru_cache(maxsize=4)
+def _library(folder: str):
+    """An object library, read and checked once per process (workers included)."""
+    from openad_gym.objects.library import ObjectLibrary
+
+    return ObjectLibrary(folder)
 
 
 def load_factory(path: str):
@@ -149,15 +172,17 @@ def load_factory(path: str):
 
 def make_shape(task: _ShapeTask) -> tuple[ShapeClouds, int]:
     """Generate one shape's labelled clouds; returns them and how many views were resampled."""
-    make_object = load_factory(task.factory)
     ss = shape_seed(task.seed, task.category, task.index)
     obj_seq, cloud_seq = ss.spawn(2)
-    obj = make_object(task.category, np.random.default_rng(obj_seq))
+    if task.objects is not None:
+        obj = _library(task.objects).named(task.name).instance()
+    else:
+        obj = load_factory(task.factory)(task.category, np.random.default_rng(obj_seq))
     rng = np.random.default_rng(cloud_seq)
     full = full_shape_cloud(obj, task.points, rng)
     views = partial_view_clouds(obj, task.views, task.points, rng, task.view) if task.views else []
     clouds = ShapeClouds(
-        shape_id(task.category, task.index), task.category,
+        task.name or shape_id(task.category, task.index), task.category,
         (full.points, full.soft, full.hard),
         {str(i): (v.points, v.soft, v.hard) for i, v in enumerate(views)},
     )
@@ -238,20 +263,34 @@ def build_dataset(config: BuildConfig) -> dict:
     return meta
 
 
+def _shape_tasks(config: BuildConfig) -> tuple[tuple[str, ...], list[_ShapeTask]]:
+    """The build's categories and one task per shape: ``shapes_per_category`` generated ones, or
+    each object of the library (its categories, unless ``categories`` names some of them)."""
+    common = (int(config.seed), int(config.views), int(config.points), config.view, config.factory)
+    if config.objects is None:
+        load_factory(config.factory)  # fail early, in this process
+        n = int(config.shapes_per_category)
+        return config.categories, [_ShapeTask(c, i, *common, total=n) for c in config.categories for i in range(n)]
+    library = _library(str(config.objects))  # read and checked here, before any worker starts
+    cats = library.categories if config.categories == CATEGORIES else config.categories
+    missing = [c for c in cats if c not in library.categories]
+    if missing:
+        raise ValueError(f"categories {missing} have no object in the library {config.objects} "
+                         f"(it has {list(library.categories)})")
+    tasks = [_ShapeTask(c, i, *common, total=len(pool), objects=str(config.objects), name=obj.name)
+             for c in cats for pool in [library.by_category[c]] for i, obj in enumerate(pool)]
+    return tuple(cats), tasks
+
+
 def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
-    n = int(config.shapes_per_category)
-    load_factory(config.factory)  # fail early, in this process
-    tasks = [
-        _ShapeTask(c, i, int(config.seed), int(config.views), int(config.points), config.view, config.factory)
-        for c in config.categories for i in range(n)
-    ]
+    categories, tasks = _shape_tasks(config)
     writers = {s: {"full": _writers(root, s, False), "partial": _writers(root, s, True) if config.views else {}}
                for s in SPLITS}
     makers = {"affordancenet": affordancenet_records, "openad": openad_records}
     hf_writers = _hf_writers(root, bool(config.views)) if config.hf else {}
     counts = {s: {"full_shape": np.zeros(NUM_CLASSES, np.int64), "partial_view": np.zeros(NUM_CLASSES, np.int64)}
               for s in SPLITS}
-    shapes = {s: {c: 0 for c in config.categories} for s in SPLITS}
+    shapes = {s: {c: 0 for c in categories} for s in SPLITS}
     resampled = 0
     bar = tqdm(total=len(tasks), desc="shapes", unit="shape", disable=not config.progress)
     pool = None
@@ -263,7 +302,7 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
         else:
             results = map(make_shape, tasks)
         for task, (clouds, n_resampled) in zip(tasks, results):
-            split = split_of(task.index, n)
+            split = split_of(task.index, task.total)
             shapes[split][task.category] += 1
             resampled += n_resampled
             counts[split]["full_shape"] += np.bincount(clouds.full[2], minlength=NUM_CLASSES)
@@ -300,16 +339,18 @@ def _build_into(root: Path, config: BuildConfig, tqdm) -> dict:
         "train_counts": {k: v.tolist() for k, v in counts["train"].items()},
     }, sort_keys=True)
     meta = {
-        "generator": "openad_gym procedural objects",
+        "generator": ("openad_gym procedural objects" if config.objects is None
+                      else f"object library {config.objects}"),
         "generator_version": GENERATOR_VERSION,
         "seed": int(config.seed),
-        "categories": list(config.categories),
+        "categories": list(categories),
         "affordances": list(AFFORDANCES),
         "labels": list(TRAIN_LABELS),
         "synonym_labels": list(SYNONYM_LABELS),
         "points_per_cloud": int(config.points),
         "views_per_shape": int(config.views),
-        "shapes_per_category": n,
+        "shapes_per_category": (int(config.shapes_per_category) if config.objects is None
+                                else {c: sum(t.category == c for t in tasks) for c in categories}),
         "split_fractions": SPLIT_FRACTIONS,
         "view_config": asdict(config.view),
         "formats": {fmt: {s: [data_file(fmt, s, False)] + ([data_file(fmt, s, True)] if config.views else [])

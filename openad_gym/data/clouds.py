@@ -99,10 +99,17 @@ def full_shape_cloud(
 
 
 def object_view_model(obj: ObjectInstance, fovy: float = 45.0) -> mujoco.MjModel:
-    """A model with only the object's parts (object frame = world frame) and one movable camera."""
+    """A model with only the object (its parts, or a mesh object's surface; object frame = world
+    frame) and one movable camera."""
     spec = mujoco.MjSpec()
     spec.modelname = f"{obj.category}_view"
     body = spec.worldbody.add_body(name="object")
+    if obj.shape is not None:  # a mesh object: its surface, as the envs' cameras see it
+        shape = obj.shape
+        spec.add_mesh(name="object/surface", uservert=shape.vertices.ravel().tolist(),
+                      userface=shape.faces.ravel().tolist())
+        body.add_geom(name="object/surface", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object/surface",
+                      rgba=[0.7, 0.7, 0.7, 1.0], group=0)
     for i, part in enumerate(obj.parts):
         body.add_geom(
             name=f"object/{i}_{part.name}", type=_GEOM_TYPES[part.kind], size=list(part.size),

@@ -25,7 +25,10 @@ def add_commands(subparsers) -> None:
 
     b = sub.add_parser("build", help="write train/val/test splits in the 3D AffordanceNet and OpenAD formats")
     b.add_argument("--out", type=Path, required=True, help="output folder (must not exist unless --overwrite)")
-    b.add_argument("--shapes-per-category", type=int, required=True, help="instances per category (> 0)")
+    b.add_argument("--shapes-per-category", type=int, default=None,
+                   help="generated instances per category (> 0; not with --objects)")
+    b.add_argument("--objects", type=Path, default=None, metavar="LIBRARY",
+                   help="an object library folder (docs/objects.md): its objects are the shapes")
     b.add_argument("--views", type=int, default=4, help="partial views per shape (0: full shapes only)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--categories", nargs="+", default=None, metavar="CAT", help=f"default: all {len(CATEGORIES)}")
@@ -59,7 +62,7 @@ def run_build(args: argparse.Namespace) -> int:
     config = BuildConfig(
         out=args.out, shapes_per_category=args.shapes_per_category, views=args.views, seed=args.seed,
         categories=_categories(args.categories), overwrite=args.overwrite, workers=args.workers,
-        points=args.points, progress=not args.no_progress, hf=args.hf,
+        points=args.points, progress=not args.no_progress, hf=args.hf, objects=args.objects,
     )
     try:
         meta = build_dataset(config)

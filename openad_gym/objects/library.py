@@ -7,8 +7,10 @@
 
 ``mesh`` and ``labels`` are paths relative to the folder (labels: an ``.npz`` of points and a
 label matrix, :meth:`~openad_gym.objects.mesh.LabelledPoints.from_npz`); ``scale``, ``up``,
-``density`` (kg/m^3), ``radius`` (m, the labels' reach) and ``convex`` (the collision pieces'
-CoACD settings, :class:`~openad_gym.objects.convex.DecompositionSettings`) are optional. The whole library is
+``density`` (kg/m^3), ``radius`` (m, the labels' reach), ``convex`` (the collision pieces'
+CoACD settings, :class:`~openad_gym.objects.convex.DecompositionSettings`) and ``source`` (where
+the object came from, kept as given: a data set's shape id, or the procedural object an export
+wrote, :mod:`~openad_gym.objects.export`) are optional. The whole library is
 read and checked when it is opened, before any episode: an unknown field, a category outside the
 vocabulary, a missing file, labels off the mesh or naming an affordance the category does not
 have, or a mesh that is not closed (its collision pieces need a watertight surface) is a
@@ -31,7 +33,7 @@ from openad_gym.vocabulary import AFFORDANCES, CATEGORIES, CATEGORY_AFFORDANCES
 
 MANIFEST = "objects.json"
 FIELDS = {"name": str, "category": str, "mesh": str, "labels": str, "scale": (int, float), "up": str,
-          "density": (int, float), "radius": (int, float), "convex": dict}
+          "density": (int, float), "radius": (int, float), "convex": dict, "source": dict}
 REQUIRED = ("name", "category", "mesh", "labels")
 LABEL_FLOOR = 0.5
 """A labelled point counts as carrying an affordance from this score on (the category check)."""
@@ -46,6 +48,7 @@ class LibraryObject:
     shape: MeshShape
     density: float
     convex: dict
+    source: dict
 
     def instance(self) -> ObjectInstance:
         return ObjectInstance(self.category, {}, (), (), shape=self.shape,
@@ -75,6 +78,13 @@ class ObjectLibrary:
         for obj in self.objects:
             self.by_category.setdefault(obj.category, []).append(obj)
         self.categories = tuple(c for c in CATEGORIES if c in self.by_category)
+
+    def named(self, name: str) -> LibraryObject:
+        """The library's object called ``name``."""
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise ValueError(f"object library {self.folder} has no object {name!r}; it has {[o.name for o in self.objects]}")
 
     def draw(self, category: str, rng: np.random.Generator) -> ObjectInstance:
         """One of the library's objects of ``category``, drawn from ``rng``."""
@@ -132,4 +142,4 @@ class ObjectLibrary:
             DecompositionSettings(**convex)
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where}: field 'convex': {err}") from None
-        return LibraryObject(name, category, shape, density, convex)
+        return LibraryObject(name, category, shape, density, convex, dict(entry.get("source", {})))

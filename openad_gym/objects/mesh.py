@@ -14,6 +14,7 @@ Needs the ``objects`` extra (``pip install 'openad-gym[objects]'``: trimesh, coa
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,8 @@ MESH_SUFFIXES = (".obj", ".stl", ".glb", ".gltf", ".ply", ".off")
 UP_AXES = ("x", "y", "z")
 NEIGHBOURS = 4
 """Labelled points a surface point's score is drawn from (the nearest ones)."""
+FACING_COS = 0.3
+"""A labelled point faces a query's way when their normals' cosine is above this."""
 CHECK_SAMPLES = 20_000
 """Surface samples the labels are checked against (a millimetre apart on a mug-sized shape)."""
 
@@ -75,11 +78,15 @@ class MeshAlignment:
 class LabelledPoints:
     """Points on a shape's surface and their soft affordance scores, (N, 18) in ``AFFORDANCES`` order.
 
-    ``radius`` (m, object frame): past it from every labelled point a surface point scores 0."""
+    ``radius`` (m, object frame): past it from every labelled point a surface point scores 0.
+    ``normals`` (N, 3), optional: the outward normals at the points. With them a surface point
+    reads only the labelled points facing its way, so the two sides of a thin wall (a mug's
+    inside and outside, 3 mm apart) keep their own labels."""
 
     points: np.ndarray
     soft: np.ndarray
     radius: float = 0.01
+    normals: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts, soft = np.asarray(self.points), np.asarray(self.soft)
@@ -92,15 +99,21 @@ class LabelledPoints:
             raise ValueError("labelled points need finite coordinates and scores in [0, 1]")
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f"LabelledPoints.radius must be a positive distance (m), got {self.radius!r}")
+        if self.normals is not None:
+            nrm = np.asarray(self.normals)
+            if nrm.shape != pts.shape or not np.isfinite(nrm).all():
+                raise ValueError(f"labelled points' normals must be finite and shaped like the points {pts.shape}, "
+                                 f"got shape {nrm.shape}")
 
     @classmethod
     def from_labels(cls, points: np.ndarray, labels: np.ndarray, names: tuple[str, ...] | None = None,
-                    radius: float = 0.01) -> "LabelledPoints":
+                    radius: float = 0.01, normals: np.ndarray | None = None) -> "LabelledPoints":
         """From a label matrix (N, 18) in ``AFFORDANCES`` order, or from class indices (N,) into
         ``names`` (default ``TRAIN_LABELS``, ``none`` scoring 0 everywhere)."""
         labels = np.asarray(labels)
+        normals = None if normals is None else np.asarray(normals, dtype=float)
         if labels.ndim == 2:
-            return cls(np.asarray(points, dtype=float), labels.astype(float), radius)
+            return cls(np.asarray(points, dtype=float), labels.astype(float), radius, normals)
         names = TRAIN_LABELS if names is None else tuple(names)
         unknown = sorted(set(names) - set(AFFORDANCES) - {"none"})
         if unknown:
@@ -111,18 +124,18 @@ class LabelledPoints:
         for i, name in enumerate(names):
             if name != "none":
                 soft[labels == i, AFFORDANCES.index(name)] = 1.0
-        return cls(np.asarray(points, dtype=float), soft, radius)
+        return cls(np.asarray(points, dtype=float), soft, radius, normals)
 
     @classmethod
     def from_npz(cls, path: str | Path, radius: float = 0.01) -> "LabelledPoints":
         """A ``.npz`` with ``points`` (N, 3) and ``labels``: (N, 18) scores, or (N,) class indices
-        into ``names`` (optional; default ``TRAIN_LABELS``)."""
+        into ``names`` (optional; default ``TRAIN_LABELS``); ``normals`` (N, 3) optional."""
         with np.load(Path(path), allow_pickle=False) as f:
             for key in ("points", "labels"):
                 if key not in f:
                     raise ValueError(f"{path}: no {key!r} array (has {sorted(f.files)})")
             names = tuple(str(n) for n in f["names"]) if "names" in f else None
-            return cls.from_labels(f["points"], f["labels"], names, radius)
+            return cls.from_labels(f["points"], f["labels"], names, radius, f["normals"] if "normals" in f else None)
 
     @classmethod
     def from_sample(cls, sample: Any, radius: float = 0.01) -> "LabelledPoints":
@@ -132,17 +145,28 @@ class LabelledPoints:
             return cls.from_labels(sample.coords, sample.soft, radius=radius)
         return cls.from_labels(sample.coords, sample.labels, sample.label_names, radius)
 
-    def scores(self, queries: np.ndarray) -> np.ndarray:
-        """(M, 18) scores of object-frame ``queries``: the :data:`NEIGHBOURS` nearest labelled
-        points' scores weighted by distance, times a fall-off: 1 within ``radius / 2`` of the
-        nearest labelled point, smoothly to 0 at ``radius``."""
+    @functools.cached_property
+    def _tree(self):
+        """The labelled points' k-d tree, built once (a query per step must not rebuild it)."""
         from scipy.spatial import cKDTree
 
+        return cKDTree(self.points)
+
+    def scores(self, queries: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
+        """(M, 18) scores of object-frame ``queries``: the :data:`NEIGHBOURS` nearest labelled
+        points' scores weighted by distance, times a fall-off: 1 within ``radius / 2`` of the
+        nearest labelled point, smoothly to 0 at ``radius``. With the labelled points' normals,
+        only neighbours facing the query's way count: its own ``normals`` where given, else the
+        nearest labelled point's (within :data:`FACING_COS` of it)."""
         q = np.asarray(queries, dtype=float).reshape(-1, 3)
         k = min(NEIGHBOURS, len(self.points))
-        dist, idx = cKDTree(self.points).query(q, k=k)
+        dist, idx = self._tree.query(q, k=k)
         dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
         weights = np.exp(-(dist / (0.5 * self.radius)) ** 2) + 1e-12
+        if self.normals is not None:
+            ref = self.normals[idx[:, 0]] if normals is None else np.asarray(normals, dtype=float).reshape(-1, 3)
+            facing = np.einsum("mkd,md->mk", self.normals[idx], ref) > FACING_COS
+            weights = np.where(facing.any(axis=1, keepdims=True), weights * facing, weights)
         weights /= weights.sum(axis=1, keepdims=True)
         blended = np.einsum("mk,mka->ma", weights, self.soft[idx])
         t = np.clip(2.0 * dist[:, 0] / self.radius - 1.0, 0.0, 1.0)
@@ -177,7 +201,8 @@ class MeshShape:
     def from_arrays(cls, vertices: np.ndarray, faces: np.ndarray, labels: LabelledPoints,
                     alignment: MeshAlignment = MeshAlignment()) -> "MeshShape":
         rot, offset = alignment.frame(vertices)
-        moved = LabelledPoints(alignment.apply(labels.points, rot, offset), labels.soft, labels.radius)
+        normals = None if labels.normals is None else labels.normals @ rot.T  # a rotation: normals stay unit
+        moved = LabelledPoints(alignment.apply(labels.points, rot, offset), labels.soft, labels.radius, normals)
         return cls(alignment.apply(vertices, rot, offset), np.asarray(faces, dtype=np.int64), moved)
 
     def mesh(self):
@@ -201,8 +226,9 @@ class MeshShape:
         return normals[cKDTree(surface).query(np.asarray(points, dtype=float).reshape(-1, 3), k=1)[1]]
 
     def soft_labels(self, points: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
-        """(N, 18) scores of surface ``points`` (object frame): :meth:`LabelledPoints.scores`."""
-        return self.labels.scores(points)
+        """(N, 18) scores of surface ``points`` (object frame; ``normals``, outward, optional):
+        :meth:`LabelledPoints.scores`."""
+        return self.labels.scores(points, normals)
 
     def check_labels(self, name: str, tolerance: float | None = None) -> None:
         """Raise if the labelled points do not lie on the surface (within ``tolerance`` m, default
