@@ -132,7 +132,7 @@ def test_under_the_grasp_primitive_each_grasp_is_one_trigger_and_a_failure_is_re
 def test_after_a_failed_horizontal_grasp_the_tool_backs_out_without_knocking_the_body():
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_approach="auto",
                    goal_set=[("wrap_grasp", "wrap_grasp")])
-    obs, info = env.reset(seed=3004, options={"category": "Vase"})  # its first neck grasp slips
+    obs, info = env.reset(seed=3059, options={"category": "Vase"})  # its first neck grasp slips
     base = env.unwrapped
     rest = base.scene.data.xpos[base.scene.object_body_id].copy()
     pol = ScriptedGraspPolicy()

@@ -22,11 +22,12 @@ pytestmark = pytest.mark.xdist_group("demos")  # its module fixture is built onc
 
 ENV = "OpenADTouch-v0"
 ID = "openad/touch-scripted-v0"
-EPISODES = 3  # seeds 0, 1, 2: press / Keyboard, lift / Bag, display / Laptop
+EPISODES = 3
+PLAN_SEED = 5  # press / Keyboard, stab / Knife, contain / Bag: the planner misses the last
 
 
 def _settings(root: Path, **kw) -> CollectSettings:
-    return CollectSettings(**({"env_id": ENV, "episodes": EPISODES, "seed": 0, "perception": "oracle", "root": root,
+    return CollectSettings(**({"env_id": ENV, "episodes": EPISODES, "seed": PLAN_SEED, "perception": "oracle", "root": root,
                                "progress_bar": False} | kw))
 
 
@@ -36,7 +37,7 @@ def test_demos_default_to_seeds_off_the_evaluation_seeds():
     assert CollectSettings(env_id=ENV).seed == DEMO_SEED >= 10_000
 
 
-def _rerun(episodes: int = EPISODES, seed: int = 0):
+def _rerun(episodes: int = EPISODES, seed: int = PLAN_SEED):
     """What the env and the planner produce on the collection's seeds, recorded independently."""
     env = gym.make(ENV, obs_mode="state", reward_mode="dense", perception="oracle")
     policy = ScriptedTouchPolicy()
@@ -80,7 +81,7 @@ def test_minari_loads_every_episode_with_the_env_spaces_and_goals(collected, mon
         np.testing.assert_array_equal(ep.rewards, rec.rewards)
         np.testing.assert_array_equal(ep.terminations, rec.terminations)
         np.testing.assert_array_equal(ep.truncations, rec.truncations)
-    assert [m["success"] for m in metas] == [True, False, True]  # the planner's outcome on these seeds
+    assert [m["success"] for m in metas] == [True, True, False]  # the planner's outcome on these seeds
     env.close()
 
 
@@ -88,7 +89,7 @@ def test_without_all_only_successes_are_kept_and_the_env_is_recorded(tmp_path):
     result = collect(_settings(tmp_path))
     ds = load_demos(ID, tmp_path)
     assert (result.tried, result.kept, result.successes) == (EPISODES, 2, 2)
-    assert [m["plan_index"] for m in episode_metadata(ds)] == [0, 2]
+    assert [m["plan_index"] for m in episode_metadata(ds)] == [0, 1]
     assert all(m["success"] for m in episode_metadata(ds))
     env_id, kwargs = dataset_env(ds)
     assert env_id == ENV and kwargs == {"obs_mode": "state", "reward_mode": "dense", "perception": "oracle"}

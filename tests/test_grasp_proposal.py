@@ -66,10 +66,10 @@ def test_proposal_closes_across_the_bar_and_moves_with_its_pose():
         assert end.feasible and abs(abs(end.centre[0]) - 0.06) < 0.005 and end.centre[2] > 0.04
 
 
-def follow(env, steps: int = 120, hover: float | None = None):
+def follow(env, steps: int = 120, hover: float | None = None, seed: int = 1004):
     """Go where the proposal says (8 cm above it until over it), turn to its yaw, then trigger."""
     base = env.unwrapped
-    obs, info = env.reset(seed=1004)
+    obs, info = env.reset(seed=seed)
     for _ in range(steps):
         off = base.scene.tcp_mat @ obs["grasp_offset"]
         turn = float(obs["grasp_plan"][0]) * np.pi / 2
@@ -90,7 +90,7 @@ def follow(env, steps: int = 120, hover: float | None = None):
 def test_following_the_proposal_grasps_and_lifts():
     env = gym.make("OpenADGrasp-v0", perception="oracle", grasp_proposal=True, grasp_approach="top")
     assert {"grasp_offset", "grasp_plan"} <= set(env.observation_space.spaces)
-    obs, info = follow(env)
+    obs, info = follow(env, seed=1006)  # a knife's handle
     assert obs in env.observation_space
     assert info["is_success"] and info["grasp_attempts"] == 1 and info["height_gain"] >= 0.05
     env.close()
