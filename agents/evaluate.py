@@ -125,9 +125,11 @@ def check_out(out: Path | str, overwrite: bool = False) -> None:
 
 
 def env_categories(env: gym.Env) -> tuple[str, ...]:
-    """The categories the env draws objects from (all categories if it does not say)."""
+    """The categories the env draws objects from (its sampler's: an object library's when it
+    draws from one; all categories if it does not say)."""
     u = env.unwrapped
-    cats = getattr(getattr(u, "cfg", None), "categories", None) or getattr(u, "categories", None)
+    cats = (getattr(getattr(u, "sampler", None), "categories", None)
+            or getattr(getattr(u, "cfg", None), "categories", None) or getattr(u, "categories", None))
     return tuple(cats) if cats else CATEGORIES
 
 

@@ -5,7 +5,8 @@ to a safe height, over the point (offset along its outward normal), down, then a
 normal into the surface. It picks a point deep inside the region (so the finger's whole contact
 patch lands in it) and a finger configuration (both fingers closed together, or one finger of the
 open gripper, for narrow openings) whose volume is free of the object on the way down, tested on
-the object's exact signed distance. :func:`tip_action` is the low-level helper: the action that
+the object's collision geometry (a procedural object's exact signed distance, a mesh object's
+convex pieces). :func:`tip_action` is the low-level helper: the action that
 moves a chosen gripper point toward a world target under the env's action scaling.
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from openad_gym.control.robot import GRIPPER_GEOMS, MAX_OPENING
 from openad_gym.envs.base import OpenADBaseEnv
+from openad_gym.objects.base import ObjectInstance
 from openad_gym.transforms import world_to_object
 from openad_gym.objects.geometry import parts_bounds, union_sdf
 
@@ -102,27 +104,43 @@ class GripperVolume:
             self.finger_points[cfg] = np.concatenate(touching)
             self.tips[cfg] = tip - tcp  # tip relative to the tool centre
 
-    def free(self, cfg: str, tip: np.ndarray, rise: float, parts, obj_pos: np.ndarray, obj_mat: np.ndarray,
-             spacing: float = 0.004) -> bool:
+    def free(self, cfg: str, tip: np.ndarray, rise: float, obj: ObjectInstance, obj_pos: np.ndarray,
+             obj_mat: np.ndarray, spacing: float = 0.004) -> bool:
         """True when the gripper (in ``cfg``) clears the object with its tip at ``tip`` and all the
-        way up ``rise`` metres above it (the vertical approach), checked on the boxes' surfaces.
+        way up ``rise`` metres above it (the vertical approach), checked on the boxes' surfaces
+        against the object's collision geometry: a procedural object's parts (their exact signed
+        distance), a mesh object's convex pieces (their face planes).
 
-        Only the parts whose bounding boxes come near a gripper box are evaluated.
+        Only the parts (pieces) whose bounding boxes come near a gripper box are evaluated.
         """
-        bounds = self._part_bounds(parts)
         for lo, hi in self.boxes[cfg]:
             lo_w, hi_w = tip + lo, tip + hi + np.array([0.0, 0.0, rise])
             corners = np.array([[x, y, z] for x in (lo_w[0], hi_w[0]) for y in (lo_w[1], hi_w[1])
                                 for z in (lo_w[2], hi_w[2])])
             local = world_to_object(corners, obj_pos, obj_mat)
             qlo, qhi = local.min(axis=0) - FREE_MARGIN, local.max(axis=0) + FREE_MARGIN
-            near = [part for part, (plo, phi) in zip(parts, bounds) if np.all(plo <= qhi) and np.all(phi >= qlo)]
-            if not near:
+            distance = self._near_distance(obj, qlo, qhi)
+            if distance is None:
                 continue
             pts = world_to_object(_box_surface(lo_w, hi_w, spacing), obj_pos, obj_mat)
-            if union_sdf(near, pts).min() <= FREE_MARGIN:
+            if distance(pts).min() <= FREE_MARGIN:
                 return False
         return True
+
+    def _near_distance(self, obj: ObjectInstance, qlo: np.ndarray, qhi: np.ndarray):
+        """The signed distance to the object's geometry near the box [qlo, qhi] (object frame),
+        or None when none of it is near."""
+        if obj.shape is not None:
+            if getattr(self, "_pieces_of", None) is not obj.shape:
+                from openad_gym.objects.convex import object_pieces
+
+                self._pieces, self._pieces_of = object_pieces(obj), obj.shape
+            near = self._pieces.near(qlo, qhi)
+            return (lambda pts: self._pieces.distance(pts, near)) if near else None
+        parts = obj.parts
+        bounds = self._part_bounds(parts)
+        near = [part for part, (plo, phi) in zip(parts, bounds) if np.all(plo <= qhi) and np.all(phi >= qlo)]
+        return (lambda pts: union_sdf(near, pts)) if near else None
 
     def _part_bounds(self, parts) -> list[tuple[np.ndarray, np.ndarray]]:
         key = id(parts)
@@ -179,7 +197,7 @@ def plan_ground_truth_touch(env: OpenADBaseEnv, max_checks: int = 12) -> TouchPl
     top = float(pos[2] + obj.bounds()[1][2])
 
     def free(cfg: str, tip: np.ndarray, rise: float = 0.0) -> bool:
-        return volume.free(cfg, tip, rise, obj.parts, pos, mat)
+        return volume.free(cfg, tip, rise, obj, pos, mat)
 
     first = None
     for k in order[:max_checks]:

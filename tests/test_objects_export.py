@@ -108,6 +108,28 @@ def test_round_trip_envs_see_the_same_scene(library):
     native_env.close()
 
 
+def test_the_ground_truth_toucher_touches_the_mesh_twin(library):
+    """The ground-truth toucher plans its clearance on a mesh object's convex pieces: on seeds
+    where it touches the native object, it touches the mesh twin too."""
+    import gymnasium as gym
+
+    import openad_gym  # noqa: F401
+    from openad_gym.agents.privileged import GroundTruthTouchPolicy
+
+    env = gym.make("OpenADTouch-v0", perception="oracle", objects=str(library))
+    policy = GroundTruthTouchPolicy("OpenADTouch-v0")
+    for seed, (category, goal) in ((0, ("Mug", "wrap_grasp")), (1, ("Knife", "cut")), (3, ("Mug", "grasp"))):
+        obs, info = env.reset(seed=seed)
+        assert (info["category"], info["goal"]) == (category, goal)
+        policy.reset(env, obs, info)
+        for _ in range(100):
+            obs, r, term, trunc, info = env.step(policy.act(obs))
+            if term or trunc:
+                break
+        assert info["is_success"], (seed, category, goal)
+    env.close()
+
+
 def test_the_export_refuses_an_existing_folder_and_bad_settings(tmp_path):
     (tmp_path / "lib").mkdir()
     with pytest.raises(FileExistsError, match="lib exists"):

@@ -76,6 +76,52 @@ def convex_pieces(vertices: np.ndarray, faces: np.ndarray, settings: Decompositi
     return pieces
 
 
+@dataclass(frozen=True)
+class ConvexPieces:
+    """Convex pieces as half-space sets, for clearance tests against the collision geometry.
+
+    ``planes[i]`` (F, 4): the outward unit normals and offsets of piece ``i``'s faces, so a point
+    ``p`` is inside when every ``n . p + b <= 0``; ``bounds[i]``: its (lo, hi) box."""
+
+    planes: tuple[np.ndarray, ...]
+    bounds: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+    @classmethod
+    def from_pieces(cls, pieces: list[tuple[np.ndarray, np.ndarray]]) -> "ConvexPieces":
+        from scipy.spatial import ConvexHull
+
+        planes, bounds = [], []
+        for vertices, _ in pieces:
+            v = np.asarray(vertices, dtype=np.float64)
+            planes.append(ConvexHull(v).equations)  # unit outward normals (qhull), offsets
+            bounds.append((v.min(axis=0), v.max(axis=0)))
+        return cls(tuple(planes), tuple(bounds))
+
+    def near(self, lo: np.ndarray, hi: np.ndarray) -> list[int]:
+        """The pieces whose boxes meet the box [lo, hi]."""
+        return [i for i, (plo, phi) in enumerate(self.bounds) if np.all(plo <= hi) and np.all(phi >= lo)]
+
+    def distance(self, points: np.ndarray, pieces: list[int] | None = None) -> np.ndarray:
+        """(N,) signed distance of ``points`` to the union of the pieces (all, or ``pieces``),
+        negative inside: exact inside a piece, and outside a lower bound of the true distance
+        (the farthest face plane), so a clearance it grants is always there."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.full(len(pts), np.inf)
+        for i in range(len(self.planes)) if pieces is None else pieces:
+            eq = self.planes[i]
+            np.minimum(out, (pts @ eq[:, :3].T + eq[:, 3]).max(axis=1), out=out)
+        return out
+
+
+def object_pieces(obj) -> ConvexPieces:
+    """The collision pieces of a mesh :class:`~openad_gym.objects.base.ObjectInstance` (its
+    ``meta["convex"]`` settings; from the cache, as the MuJoCo model has them)."""
+    if obj.shape is None:
+        raise ValueError(f"object_pieces: the {obj.category} is procedural; its parts are its collision geometry")
+    settings = DecompositionSettings(**obj.meta.get("convex", {}))
+    return ConvexPieces.from_pieces(convex_pieces(obj.shape.vertices, obj.shape.faces, settings))
+
+
 def _decompose(vertices: np.ndarray, faces: np.ndarray, s: DecompositionSettings) -> list[tuple[np.ndarray, np.ndarray]]:
     try:
         import coacd

@@ -1,0 +1,179 @@
+"""The round trip of the procedural objects through meshes (issue 26): labels, and scripted success.
+
+    MUJOCO_GL=egl python bench/bench_object_roundtrip.py --library runs/roundtrip/library \\
+        --out bench/results/object_roundtrip [--stage labels|touch|grasp|all] [--episodes 200] [--seed 1000]
+
+1. The library: ``openad-gym objects export`` of one object per category (seed 0, the default
+   settings: 100k labelled points, CoACD's default decomposition), written when ``--library``
+   does not exist yet.
+2. ``labels``: per category, the soft-label IoU (sum of minima over sum of maxima, over the
+   category's affordances) of the mesh object's labels against the procedural object's, on
+   20,000 fresh surface samples; with the samples' normals (``soft_labels(points, normals)``, as
+   success and training clouds call it) and without (as the view's truth labels call it).
+   Target: >= 0.95 in every category.
+3. ``touch`` / ``grasp``: the scripted baseline on the same planned episodes (the evaluator's
+   plan, training words), with the shipped detector and with oracle masks, in the native env
+   (each category's object fixed to the exported one through the reset option
+   ``object_params``) and in the env drawing from the library, both on the envs' default
+   (tabletop) categories. Target: success within 5 points.
+
+Writes ``OUT/<stage>.json`` (labels, touch, grasp: the stage's figures and provenance) and
+``OUT/<env>_<side>_<perception>/`` (the evaluator's report files: summary.json with provenance,
+success.csv, episodes.csv).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+TARGET_IOU = 0.95
+TARGET_POINTS = 5.0
+ENVS = {"touch": "OpenADTouch-v0", "grasp": "OpenADGrasp-v0"}
+
+
+class FixedObjects(gym.Wrapper):
+    """Draws each category's object with the given parameters (reset option ``object_params``)."""
+
+    def __init__(self, env: gym.Env, params: dict[str, dict]) -> None:
+        super().__init__(env)
+        self.params = params
+
+    def reset(self, *, seed=None, options=None):
+        options = dict(options or {})
+        options["object_params"] = self.params[options["category"]]
+        return self.env.reset(seed=seed, options=options)
+
+
+def soft_iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.minimum(a, b).sum() / max(float(np.maximum(a, b).sum()), 1e-12))
+
+
+def label_stage(library) -> list[dict]:
+    from openad_gym.objects.registry import make_object
+    from openad_gym.vocabulary import AFFORDANCES
+
+    rows = []
+    for obj in library.objects:
+        native = make_object(obj.source["category"], obj.source["seed"])
+        points, normals = native.sample_surface(20_000, np.random.default_rng(7))
+        cols = [AFFORDANCES.index(a) for a in native.affordances]
+        truth = native.soft_labels(points, normals)[:, cols]
+        mesh = obj.instance()
+        rows.append({"category": obj.category, "object": obj.name,
+                     "iou_with_normals": round(soft_iou(truth, mesh.soft_labels(points, normals)[:, cols]), 4),
+                     "iou_without_normals": round(soft_iou(truth, mesh.soft_labels(points)[:, cols]), 4)})
+        print(f"{obj.category:18s} IoU {rows[-1]['iou_with_normals']:.4f} (no normals {rows[-1]['iou_without_normals']:.4f})",
+              flush=True)
+    return rows
+
+
+def run_side(env_id: str, library_path: Path, params: dict, side: str, perception: str, episodes: int, seed: int,
+             out: Path) -> list:
+    """The scripted baseline's episodes on one side (native with fixed objects, or the mesh library)."""
+    from tqdm import tqdm
+
+    from openad_gym.agents.evaluate import (env_categories, env_task_affordances, env_unreachable, load_goals,
+                                            plan_episodes, run_episode)
+    from openad_gym.agents.policies import make_policy
+    from openad_gym.agents.report import write_report
+    from openad_gym.agents.wrappers import RecoverEnvErrors
+    from openad_gym.provenance import provenance
+
+    kwargs = {"perception": perception, "categories": tuple(params)}
+    if side == "mesh":
+        kwargs["objects"] = str(library_path)
+    env = gym.make(env_id, **kwargs)
+    if side == "native":
+        env = FixedObjects(env, params)
+    env = RecoverEnvErrors(env)
+    policy = make_policy("scripted", env, env_id, seed)
+    plans = plan_episodes(load_goals("train"), env_categories(env), episodes, seed, env_task_affordances(env),
+                          env_unreachable(env))
+    start = time.time()
+    records = [run_episode(env, policy, plan, perception)
+               for plan in tqdm(plans, desc=f"{env_id} {out.name} {perception}", leave=False)]
+    env.close()
+    write_report(records, out, {"env_id": env_id, "policy": "scripted", "goals": "train", "episodes": episodes,
+                                "seed": seed, "perceptions": [perception], "env_kwargs": {k: str(v) for k, v in kwargs.items()},
+                                "wall_s": time.time() - start, "provenance": provenance()}, chart=False)
+    return records
+
+
+def env_stage(name: str, library, library_path: Path, perceptions: list[str], episodes: int, seed: int,
+              out: Path) -> list[dict]:
+    from openad_gym.vocabulary import TABLETOP_CATEGORIES
+
+    env_id = ENVS[name]
+    # the envs' own categories (the tabletop ones), each object fixed to the library's
+    params = {o.category: o.source["params"] for o in library.objects if o.category in TABLETOP_CATEGORIES}
+    rows = []
+    for perception in perceptions:
+        native = run_side(env_id, library_path, params, "native", perception, episodes, seed,
+                          out / f"{name}_native_{perception}")
+        mesh = run_side(env_id, library_path, params, "mesh", perception, episodes, seed, out / f"{name}_mesh_{perception}")
+        same = [(a.category, a.goal) == (b.category, b.goal) for a, b in zip(native, mesh)]
+        if not all(same):
+            raise RuntimeError(f"{env_id}: the two sides drew different episodes (first at {same.index(False)})")
+        n_ok, m_ok = np.array([r.success for r in native]), np.array([r.success for r in mesh])
+        rows.append({"env": env_id, "perception": perception, "episodes": len(native),
+                     "native_success": round(100 * float(n_ok.mean()), 1),
+                     "mesh_success": round(100 * float(m_ok.mean()), 1),
+                     "difference_points": round(100 * float(m_ok.mean() - n_ok.mean()), 1),
+                     "both": int((n_ok & m_ok).sum()), "native_only": int((n_ok & ~m_ok).sum()),
+                     "mesh_only": int((~n_ok & m_ok).sum()), "neither": int((~n_ok & ~m_ok).sum())})
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--library", type=Path, default=Path("runs/roundtrip/library"))
+    parser.add_argument("--out", type=Path, default=Path("bench/results/object_roundtrip"))
+    parser.add_argument("--stage", choices=("labels", "touch", "grasp", "all"), default="all")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--perception", default="detector,oracle")
+    args = parser.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    from openad_gym.objects.export import export_library
+    from openad_gym.objects.library import ObjectLibrary
+    from openad_gym.provenance import provenance
+
+    if not args.library.exists():
+        export_library(args.library, progress=True)
+    library = ObjectLibrary(args.library)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    if args.stage in ("labels", "all"):
+        rows = label_stage(library)
+        results["labels"] = {"rows": rows, "target": TARGET_IOU,
+                             "min_with_normals": min(r["iou_with_normals"] for r in rows),
+                             "min_without_normals": min(r["iou_without_normals"] for r in rows)}
+    for name in ("touch", "grasp"):
+        if args.stage in (name, "all"):
+            results[name] = {"rows": env_stage(name, library, args.library, args.perception.split(","),
+                                               args.episodes, args.seed, args.out), "target_points": TARGET_POINTS}
+    for stage, result in results.items():  # one file a stage: stages may run side by side
+        path = args.out / f"{stage}.json"
+        tmp = path.with_name(path.name + ".part")
+        tmp.write_text(json.dumps({**result, "library": str(args.library), "provenance": provenance()}, indent=1) + "\n")
+        tmp.replace(path)
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
