@@ -24,6 +24,10 @@ medians over rounds are printed (and the ratios are taken between medians).
 
 Targets (issue #12): state >= 2.5x Fetch; depth and pointcloud >= 1.5x Fetch; with the detector,
 a reset <= 40 ms median.
+
+``--objects LIBRARY`` times resets with mesh objects from an object library against procedural
+objects of the same categories instead, and prints ``x_procedural`` (mesh median over procedural
+median). Target (issue 26): <= 2 with a cached mesh object.
 """
 
 from __future__ import annotations
@@ -163,6 +167,44 @@ def bench_fetch(fetch_python: str | None, steps: int, resets: int, seed: int) ->
     return {"env": FETCH_ENV, "obs_mode": "fetch", "perception": "-", **row}
 
 
+def bench_objects(env_id: str, library: str, resets: int, seed: int, progress: bool = True) -> dict:
+    """Reset times with mesh objects drawn from ``library`` against procedural ones of the same
+    categories (perception oracle, obs_mode state), interleaved in rounds of ten so both see the
+    same machine load. Every library object is drawn once first, so each reset is one "with a
+    cached mesh object" (its convex pieces on disk, its labels' k-d tree built)."""
+    import openad_gym  # noqa: F401  (registers the envs)
+    from openad_gym.objects.library import ObjectLibrary
+    from openad_gym.vocabulary import TABLETOP_CATEGORIES
+
+    lib = ObjectLibrary(library)
+    cats = tuple(c for c in lib.categories if c in TABLETOP_CATEGORIES) or lib.categories
+    envs = {"procedural": gym.make(env_id, perception="oracle", obs_mode="state", categories=cats,
+                                   disable_env_checker=True).unwrapped,
+            "mesh": gym.make(env_id, perception="oracle", obs_mode="state", categories=cats, objects=library,
+                             disable_env_checker=True).unwrapped}
+    for obj in lib.objects:
+        if obj.category in cats:
+            envs["mesh"].reset(seed=seed, options={"category": obj.category})
+    envs["procedural"].reset(seed=seed)
+    times: dict[str, list[float]] = {k: [] for k in envs}
+    from tqdm import tqdm
+
+    for start in tqdm(range(0, resets, 10), desc="object resets", disable=not progress, leave=False):
+        for name, base in envs.items():
+            for i in range(start, min(start + 10, resets)):
+                t = time.perf_counter()
+                base.reset(seed=seed + 1 + i)
+                times[name].append((time.perf_counter() - t) * 1e3)
+    for base in envs.values():
+        base.close()
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"env": env_id, "objects": library, "categories": len(cats), "resets": resets,
+            "procedural_reset_ms_median": round(med["procedural"], 2), "mesh_reset_ms_median": round(med["mesh"], 2),
+            "procedural_reset_ms_mean": round(float(np.mean(times["procedural"])), 2),
+            "mesh_reset_ms_mean": round(float(np.mean(times["mesh"])), 2),
+            "x_procedural": round(med["mesh"] / med["procedural"], 2)}
+
+
 def _median_row(rows: list[dict]) -> dict:
     out = dict(rows[0])
     for k in RATE_KEYS + RESET_KEYS:
@@ -189,9 +231,17 @@ def main() -> None:
                         "'' imports gymnasium_robotics in-process)")
     p.add_argument("--no-fetch", action="store_true", help="skip the Fetch baseline")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--objects", default=None, metavar="LIBRARY",
+                   help="instead: reset times with this object library's meshes against procedural objects")
     args = p.parse_args()
     import torch
     torch.set_num_threads(args.threads)
+    if args.objects is not None:
+        from openad_gym.provenance import provenance
+
+        row = bench_objects(args.env, args.objects, args.resets, args.seed, progress=not args.no_progress)
+        print(json.dumps({**row, "provenance": provenance()}))
+        return
     modes = args.obs_modes.split(",")
     fetch_rows, rows = [], {m: [] for m in modes}
     for _ in range(args.rounds):

@@ -232,11 +232,14 @@ class MeshShape:
 
     def check_labels(self, name: str, tolerance: float | None = None) -> None:
         """Raise if the labelled points do not lie on the surface (within ``tolerance`` m, default
-        the labels' radius): labels meant for another mesh, scale or up axis."""
+        the labels' radius, plus the spacing of the surface samples they are measured against):
+        labels meant for another mesh, scale or up axis."""
         from scipy.spatial import cKDTree
 
         tol = self.labels.radius if tolerance is None else tolerance
         surface, _ = self.sample_surface(CHECK_SAMPLES, np.random.default_rng(0))
+        # a point on the surface is up to about the samples' spacing from the nearest sample
+        tol += float(np.sqrt(self.mesh().area / CHECK_SAMPLES))
         dist = cKDTree(surface).query(self.labels.points, k=1)[0]
         far = float(np.percentile(dist, 95))
         if far > tol:
