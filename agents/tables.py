@@ -193,6 +193,38 @@ def env_speed_table(root: Path = REPO, rows_file: str = "bench/results/bench_env
     return "\n".join(lines)
 
 
+ROUNDTRIP = "bench/results/object_roundtrip"
+
+
+def object_labels_table(root: Path = REPO, folder: str = ROUNDTRIP) -> str:
+    """Per category: the soft-label IoU of the exported mesh object's labels against the
+    procedural object's (``bench/bench_object_roundtrip.py --stage labels``)."""
+    rows = read_json(root / folder / "labels.json")["rows"]
+    lines = ["| category | IoU, with normals | IoU, without normals |", "|---|---:|---:|"]
+    lines += [f"| {r['category']} | {r['iou_with_normals']:.3f} | {r['iou_without_normals']:.3f} |" for r in rows]
+    lines.append(f"| **lowest** | **{min(r['iou_with_normals'] for r in rows):.3f}** "
+                 f"| **{min(r['iou_without_normals'] for r in rows):.3f}** |")
+    return "\n".join(lines)
+
+
+def object_roundtrip_table(root: Path = REPO, folder: str = ROUNDTRIP,
+                           reset_file: str = "bench/results/object_reset.json") -> str:
+    """Scripted success on native objects and on their mesh twins, the same planned episodes
+    (``--stage touch`` / ``grasp``), and the reset times (``bench/bench_env.py --objects``)."""
+    lines = ["| env | masks | episodes | native objects | mesh twins | difference | both / native only / mesh only / neither |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for stage in ("touch", "grasp"):
+        for r in read_json(root / folder / f"{stage}.json")["rows"]:
+            lines.append(f"| `{r['env']}` scripted | {r['perception']} | {r['episodes']} | {r['native_success']:.1f}% "
+                         f"| {r['mesh_success']:.1f}% | {r['difference_points']:+.1f} points "
+                         f"| {r['both']} / {r['native_only']} / {r['mesh_only']} / {r['neither']} |")
+    reset = read_json(root / reset_file)
+    lines.append(f"| `{reset['env']}` reset, median of {reset['resets']} | oracle | | "
+                 f"{reset['procedural_reset_ms_median']:.0f} ms | {reset['mesh_reset_ms_median']:.0f} ms "
+                 f"| {reset['x_procedural']:.2f}x | |")
+    return "\n".join(lines)
+
+
 HEAD_RESULTS = "assets/detector/baseline"
 
 
@@ -238,12 +270,15 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "mask_quality": lambda root: mask_table(root=root),
     "training_speed": speed_table,
     "env_speed": env_speed_table,
+    "object_labels": object_labels_table,
+    "object_roundtrip": object_roundtrip_table,
 }
 DOC_TABLES: dict[str, tuple[str, ...]] = {
     "README.md": ("headline",),
     "docs/results.md": ("headline", "baselines", "detector", "heads", "mask_quality"),
     "docs/training_speed.md": ("training_speed",),
     "bench/README.md": ("env_speed",),
+    "docs/objects.md": ("object_labels", "object_roundtrip"),
 }
 """Which generated tables each doc holds (repo-relative paths)."""
 
