@@ -10,7 +10,7 @@ from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS  # noqa: E402
 
 GRASP = AFFORDANCES.index("grasp")
 FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterations": 20}
-"""Coarse, quick CoACD settings for the tests (the default decomposition takes 10-20 s a cup)."""
+"""Coarse, quick CoACD settings for the tests (the default decomposition takes seconds to minutes an object)."""
 
 
 def box_with_top_labels(extents=(0.06, 0.04, 0.10), centre=(0.3, -0.2, 0.5), n=4000, seed=0):

@@ -12,7 +12,7 @@ from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS  # noqa: E402
 
 
 FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterations": 20}
-"""Coarse, quick CoACD settings for the tests (the default decomposition takes 10-20 s a cup)."""
+"""Coarse, quick CoACD settings for the tests (the default decomposition takes seconds to minutes an object)."""
 
 
 def cup(radius=0.04, height=0.09, wall=0.005, bottom=0.008):

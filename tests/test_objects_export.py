@@ -14,7 +14,7 @@ from openad_gym.objects.registry import make_object  # noqa: E402
 from openad_gym.vocabulary import AFFORDANCES  # noqa: E402
 
 FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterations": 20}
-"""Coarse, quick CoACD settings for the tests (the default decomposition takes 10-20 s an object)."""
+"""Coarse, quick CoACD settings for the tests (the default decomposition takes seconds to minutes an object)."""
 ROUND_TRIP = ("Mug", "Bowl", "Knife")  # two concave containers, a thin tool
 
 

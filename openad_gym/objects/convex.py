@@ -26,9 +26,9 @@ class DecompositionSettings:
     a mesh object takes its own from ``meta["convex"]`` (a library entry's ``convex`` field)."""
 
     threshold: float = 0.05
-    max_convex_hull: int = 24
-    resolution: int = 2000       # surface samples CoACD measures concavity on
-    mcts_iterations: int = 150   # its search per cut (fewer: faster, coarser cuts)
+    max_convex_hull: int = 16
+    resolution: int = 1000       # surface samples CoACD measures concavity on
+    mcts_iterations: int = 60    # its search per cut (fewer: faster, coarser cuts)
     seed: int = 0
 
     def __post_init__(self) -> None:

@@ -36,7 +36,7 @@ class ExportSettings:
     each entry (CoACD's, :class:`~openad_gym.objects.convex.DecompositionSettings`; none: its
     defaults)."""
 
-    sections: int = 64
+    sections: int = 24
     sphere_subdivisions: int = 3
     points: int = 100_000
     radius: float = 0.005
@@ -67,7 +67,7 @@ def part_mesh(part: Part, settings: ExportSettings = ExportSettings()):
         mesh = creation.cylinder(radius=1.0, height=2 * sy / sx, sections=settings.sections)
         mesh.apply_scale(sx)
     elif part.kind == "capsule":
-        mesh = creation.capsule(height=2 * sy / sx, radius=1.0, count=(settings.sections, settings.sections // 2))
+        mesh = creation.capsule(height=2 * sy / sx, radius=1.0, count=(settings.sections // 2, settings.sections))
         mesh.apply_scale(sx)
     elif part.kind == "sphere":
         mesh = creation.icosphere(subdivisions=settings.sphere_subdivisions, radius=1.0)
