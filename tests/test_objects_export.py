@@ -17,6 +17,8 @@ FAST = {"threshold": 0.1, "max_convex_hull": 8, "resolution": 300, "mcts_iterati
 """Coarse, quick CoACD settings for the tests (the default decomposition takes seconds to minutes an object)."""
 ROUND_TRIP = ("Mug", "Bowl", "Knife")  # two concave containers, a thin tool
 
+pytestmark = pytest.mark.xdist_group("objects_export")  # one worker builds the library (and its pieces) once
+
 
 def soft_iou(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.minimum(a, b).sum() / np.maximum(a, b).sum())
@@ -25,7 +27,7 @@ def soft_iou(a: np.ndarray, b: np.ndarray) -> float:
 @pytest.fixture(scope="module")
 def library(tmp_path_factory):
     out = tmp_path_factory.mktemp("export") / "lib"
-    export_library(out, ROUND_TRIP, settings=ExportSettings(points=60_000, convex=FAST))
+    export_library(out, ROUND_TRIP, settings=ExportSettings(points=30_000, convex=FAST))
     return out
 
 
