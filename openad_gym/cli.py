@@ -26,6 +26,14 @@ _COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+def positive_int(value: str) -> int:
+    """An argparse type: a whole number > 0 (the layers' commands share it)."""
+    n = int(value)
+    if n <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {n}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser, with every layer's subcommands."""
     parser = argparse.ArgumentParser(

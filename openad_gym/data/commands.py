@@ -8,14 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from openad_gym.cli import positive_int
 from openad_gym.vocabulary import CATEGORIES, check_category
-
-
-def _positive(value: str) -> int:
-    n = int(value)
-    if n <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {n}")
-    return n
 
 
 def add_commands(subparsers) -> None:
@@ -34,7 +28,7 @@ def add_commands(subparsers) -> None:
     b.add_argument("--categories", nargs="+", default=None, metavar="CAT", help=f"default: all {len(CATEGORIES)}")
     b.add_argument("--points", type=int, default=2048, help="points per cloud (>= 16)")
     b.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    b.add_argument("--workers", type=_positive, default=2, help="worker processes")
+    b.add_argument("--workers", type=positive_int, default=2, help="worker processes")
     b.add_argument("--hf", action="store_true",
                    help="also write OUT/hf, a Hugging Face datasets folder (Parquet; needs "
                         "pip install 'openad-gym[datasets]' and --shapes-per-category >= 3)")
@@ -46,7 +40,7 @@ def add_commands(subparsers) -> None:
     s.add_argument("--out", type=Path, required=True, help="PNG to write")
     s.add_argument("--split", default="train")
     s.add_argument("--partial", action="store_true", help="show partial views instead of full shapes")
-    s.add_argument("--per-category", type=_positive, default=3)
+    s.add_argument("--per-category", type=positive_int, default=3)
     s.add_argument("--categories", nargs="+", default=None, metavar="CAT")
     s.add_argument("--seed", type=int, default=0, help="seed when generating afresh")
     s.set_defaults(func=run_show)

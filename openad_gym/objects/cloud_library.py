@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from openad_gym.atomic import atomic_dir
 from openad_gym.objects.library import MANIFEST, ObjectLibrary
 from openad_gym.objects.mesh import MESH_SUFFIXES, MeshAlignment
 
@@ -59,11 +60,8 @@ def library_from_clouds(clouds: str | Path, meshes: str | Path, out: str | Path,
     samples = [s for s in read_clouds(clouds, partial=False, normalize=False) if s.view_id is None]
     if not samples:
         raise ValueError(f"{clouds}: no full shapes in it (an object needs the whole shape's labelled points)")
-    tmp = out.with_name(out.name + ".part")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
     entries, missing = [], []
-    try:
+    with atomic_dir(out, overwrite=overwrite) as tmp:  # written whole, or not at all
         for sample in samples:
             mesh = find_mesh(meshes, sample.shape_id)
             if mesh is None:
@@ -89,12 +87,6 @@ def library_from_clouds(clouds: str | Path, meshes: str | Path, out: str | Path,
             ObjectLibrary(tmp)
         except ValueError as err:
             raise ValueError(str(err).replace(str(tmp), str(out))) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.replace(out)
     return CloudLibraryResult(out, len(entries), tuple(missing))
 
 

@@ -7,14 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from openad_gym.cli import positive_int
 from openad_gym.vocabulary import CATEGORIES, check_category
-
-
-def _positive(value: str) -> int:
-    n = int(value)
-    if n <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {n}")
-    return n
 
 
 def add_commands(subparsers) -> None:
@@ -25,9 +19,9 @@ def add_commands(subparsers) -> None:
     e = sub.add_parser("export", help="write procedural objects as a mesh library (OBJ + labelled points)")
     e.add_argument("--out", type=Path, required=True, help="library folder (must not exist unless --overwrite)")
     e.add_argument("--categories", nargs="+", default=None, metavar="CAT", help=f"default: all {len(CATEGORIES)}")
-    e.add_argument("--per-category", type=_positive, default=1, help="objects per category (seeds SEED, SEED+1, ...)")
+    e.add_argument("--per-category", type=positive_int, default=1, help="objects per category (seeds SEED, SEED+1, ...)")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--points", type=_positive, default=None,
+    e.add_argument("--points", type=positive_int, default=None,
                    help="labelled surface points per object (default: ExportSettings.points, 100,000)")
     e.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     e.add_argument("--no-progress", action="store_true")
@@ -47,8 +41,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--objects", type=Path, required=True, metavar="LIBRARY", help="an object library folder")
     s.add_argument("--out", type=Path, required=True, help="PNG to write")
     s.add_argument("--names", nargs="+", default=None, metavar="NAME", help="default: every object")
-    s.add_argument("--points", type=_positive, default=4000, help="surface samples per object")
-    s.add_argument("--per-row", type=_positive, default=6)
+    s.add_argument("--points", type=positive_int, default=4000, help="surface samples per object")
+    s.add_argument("--per-row", type=positive_int, default=6)
     s.set_defaults(func=run_show)
 
 

@@ -14,13 +14,13 @@ in the united mesh).
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from openad_gym.atomic import atomic_dir
 from openad_gym.objects.base import ObjectInstance, Part
 from openad_gym.objects.geometry import quat_to_mat
 from openad_gym.objects.library import MANIFEST
@@ -133,7 +133,7 @@ def export_object(obj: ObjectInstance, folder: Path, name: str, settings: Export
 def export_library(out: str | Path, categories: Sequence[str] | None = None, per_category: int = 1, seed: int = 0,
                    settings: ExportSettings = ExportSettings(), overwrite: bool = False, progress: bool = False) -> Path:
     """Export ``per_category`` procedural objects of each category (seeds ``seed``, ``seed + 1``, ...)
-    as a mesh library at ``out``; written whole into a sibling folder first, then moved into place."""
+    as a mesh library at ``out``; written whole into a temporary sibling folder, then moved into place."""
     from openad_gym.objects.registry import make_object
 
     out = Path(out)
@@ -145,22 +145,13 @@ def export_library(out: str | Path, categories: Sequence[str] | None = None, per
         raise ValueError(f"per_category must be a whole number >= 1, got {per_category!r}")
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
-    tmp = out.with_name(out.name + ".part")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
     jobs = [(c, seed + k) for c in cats for k in range(per_category)]
     entries = []
-    try:
-        from tqdm import tqdm
+    from tqdm import tqdm
 
+    with atomic_dir(out, overwrite=overwrite) as tmp:  # written whole, or not at all
         for category, s in tqdm(jobs, desc="export", unit="object", disable=not progress):
             obj = make_object(category, s)
             entries.append(export_object(obj, tmp, f"{category.lower()}_{s}", settings, seed=s))
         (tmp / MANIFEST).write_text(json.dumps({"objects": entries}, indent=1) + "\n")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.replace(out)
     return out
