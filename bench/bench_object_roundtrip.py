@@ -168,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
                                                args.episodes, args.seed, args.out), "target_points": TARGET_POINTS}
     for stage, result in results.items():  # one file a stage: stages may run side by side
         path = args.out / f"{stage}.json"
+        if stage != "labels" and path.is_file():  # keep the rows of the perceptions this run did not measure
+            ran = {r["perception"] for r in result["rows"]}
+            kept = [r for r in json.loads(path.read_text())["rows"] if r["perception"] not in ran]
+            result["rows"] = sorted(kept + result["rows"], key=lambda r: r["perception"])
         tmp = path.with_name(path.name + ".part")
         tmp.write_text(json.dumps({**result, "library": str(args.library), "provenance": provenance()}, indent=1) + "\n")
         tmp.replace(path)

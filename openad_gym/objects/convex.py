@@ -23,13 +23,17 @@ from openad_gym.atomic import write_bytes
 @dataclass(frozen=True)
 class DecompositionSettings:
     """CoACD's settings (its ``threshold`` is the concavity allowed, relative to the shape's size);
-    a mesh object takes its own from ``meta["convex"]`` (a library entry's ``convex`` field)."""
+    a mesh object takes its own from ``meta["convex"]`` (a library entry's ``convex`` field).
+
+    CoACD's own preprocessing remeshes the surface on a grid of 50 cells across the shape, which
+    swells a laptop's 5 mm screen to a grid cell; a closed mesh needs none, so it is off here."""
 
     threshold: float = 0.05
-    max_convex_hull: int = 16
+    max_convex_hull: int = -1    # no limit: merging pieces down to a count swells them over concavities
     resolution: int = 1000       # surface samples CoACD measures concavity on
     mcts_iterations: int = 60    # its search per cut (fewer: faster, coarser cuts)
     seed: int = 0
+    preprocess: str = "off"      # CoACD's manifold remeshing: "off" (a library's meshes are closed), "auto", "on"
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold <= 1.0):
@@ -37,6 +41,8 @@ class DecompositionSettings:
         if self.max_convex_hull == 0 or self.max_convex_hull < -1:
             raise ValueError(f"DecompositionSettings.max_convex_hull must be -1 (no limit) or >= 1, "
                              f"got {self.max_convex_hull!r}")
+        if self.preprocess not in ("off", "auto", "on"):
+            raise ValueError(f"DecompositionSettings.preprocess must be 'off', 'auto' or 'on', got {self.preprocess!r}")
         for name in ("resolution", "mcts_iterations"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"DecompositionSettings.{name} must be a whole number >= 1, got {getattr(self, name)!r}")
@@ -130,5 +136,5 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, s: DecompositionSettings
     coacd.set_log_level("error")
     mesh = coacd.Mesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
     parts = coacd.run_coacd(mesh, threshold=s.threshold, max_convex_hull=s.max_convex_hull, resolution=s.resolution,
-                            mcts_iterations=s.mcts_iterations, seed=s.seed)
+                            mcts_iterations=s.mcts_iterations, seed=s.seed, preprocess_mode=s.preprocess)
     return [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in parts]
