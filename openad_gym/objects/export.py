@@ -30,8 +30,9 @@ from openad_gym.vocabulary import CATEGORIES
 
 @dataclass(frozen=True)
 class ExportSettings:
-    """How finely a procedural object is written: ``sections`` around a cylinder or capsule,
-    ``sphere_subdivisions`` of an icosphere (spheres, ellipsoids, capsule caps), labelled
+    """How finely a procedural object is written: ``sections`` around a cylinder or capsule (a
+    capsule's caps get half as many rings), ``sphere_subdivisions`` of an icosphere (spheres,
+    ellipsoids), labelled
     ``points`` per object, the labels' ``radius`` (m), and the ``convex`` settings written to
     each entry (CoACD's, :class:`~openad_gym.objects.convex.DecompositionSettings`; none: its
     defaults)."""
