@@ -225,6 +225,52 @@ def object_roundtrip_table(root: Path = REPO, folder: str = ROUNDTRIP,
     return "\n".join(lines)
 
 
+def _decomposition_text(d: dict) -> str:
+    pieces = "no piece limit" if d["max_convex_hull"] == -1 else f"at most {d['max_convex_hull']} pieces (merged)"
+    return f"threshold {d['threshold']}, {pieces}, remeshing {d['preprocess']}"
+
+
+def _roundtrip_cells(folder: Path) -> list[str]:
+    """Touch and Grasp, detector and oracle: "native vs mesh (difference)", or "not measured"."""
+    cells = []
+    for stage in ("touch", "grasp"):
+        path = folder / f"{stage}.json"
+        rows = {r["perception"]: r for r in read_json(path)["rows"]} if path.is_file() else {}
+        for perception in PERCEPTIONS:
+            r = rows.get(perception)
+            cells.append(f"{r['native_success']:.1f} vs {r['mesh_success']:.1f} ({r['difference_points']:+.1f})"
+                         if r else "not measured")
+    return cells
+
+
+def _commits(folder: Path) -> str:
+    commits = sorted({read_json(p)["provenance"]["commit"][:7] for p in sorted(folder.glob("*.json"))
+                      if p.name in ("touch.json", "grasp.json")})
+    return ", ".join(f"`{c}`" for c in commits)
+
+
+def object_routes_table(root: Path = REPO, folder: str = ROUNDTRIP) -> str:
+    """The round trip under each collision route: the default (``folder``'s stage files, whose
+    ``decomposition`` records its settings) and the routes that lost (``routes/*/``, each with a
+    ``route.json``). Cells: native vs mesh success, and the difference in points."""
+    lines = ["| collision pieces (CoACD) | measured at | Touch, detector | Touch, oracle | Grasp, detector "
+             "| Grasp, oracle | why it lost |", "|---|---|---:|---:|---:|---:|---|"]
+    base = root / folder
+    settings = {json.dumps(read_json(base / f"{s}.json").get("decomposition"), sort_keys=True) for s in ("touch", "grasp")}
+    if len(settings) != 1 or "null" in settings:
+        raise ValueError(f"{folder}/touch.json and grasp.json must record the same decomposition settings "
+                         f"(bench/bench_object_roundtrip.py writes them), got {sorted(settings)}")
+    current = json.loads(settings.pop())
+    own = f"; own settings: {', '.join(current['objects'])}" if current["objects"] else ""
+    lines.append(f"| **{_decomposition_text(current['defaults'])}** (the default{own}) | {_commits(base)} | "
+                 + " | ".join(_roundtrip_cells(base)) + " | |")
+    for route in sorted(p for p in (base / "routes").glob("*") if p.is_dir()):
+        info = read_json(route / "route.json")
+        lines.append(f"| {_decomposition_text(info['decomposition'])} (`routes/{route.name}/`) | {_commits(route)} | "
+                     + " | ".join(_roundtrip_cells(route)) + f" | {info['why_it_lost']} |")
+    return "\n".join(lines)
+
+
 HEAD_RESULTS = "assets/detector/baseline"
 
 
@@ -272,13 +318,14 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "env_speed": env_speed_table,
     "object_labels": object_labels_table,
     "object_roundtrip": object_roundtrip_table,
+    "object_routes": object_routes_table,
 }
 DOC_TABLES: dict[str, tuple[str, ...]] = {
     "README.md": ("headline",),
     "docs/results.md": ("headline", "baselines", "detector", "heads", "mask_quality"),
     "docs/training_speed.md": ("training_speed",),
     "bench/README.md": ("env_speed",),
-    "docs/objects.md": ("object_labels", "object_roundtrip"),
+    "docs/objects.md": ("object_labels", "object_roundtrip", "object_routes"),
 }
 """Which generated tables each doc holds (repo-relative paths)."""
 

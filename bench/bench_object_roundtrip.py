@@ -78,6 +78,16 @@ def label_stage(library) -> list[dict]:
     return rows
 
 
+def decomposition(library) -> dict:
+    """The collision settings the mesh side ran under: CoACD's defaults and each object's own."""
+    from dataclasses import asdict
+
+    from openad_gym.objects.convex import DecompositionSettings
+
+    return {"defaults": asdict(DecompositionSettings()),
+            "objects": {o.name: dict(o.convex) for o in library.objects if o.convex}}
+
+
 def run_side(env_id: str, library_path: Path, params: dict, side: str, perception: str, episodes: int, seed: int,
              out: Path) -> list:
     """The scripted baseline's episodes on one side (native with fixed objects, or the mesh library)."""
@@ -168,9 +178,16 @@ def main(argv: list[str] | None = None) -> int:
                                                args.episodes, args.seed, args.out), "target_points": TARGET_POINTS}
     for stage, result in results.items():  # one file a stage: stages may run side by side
         path = args.out / f"{stage}.json"
+        if stage != "labels":
+            result["decomposition"] = decomposition(library)
         if stage != "labels" and path.is_file():  # keep the rows of the perceptions this run did not measure
             ran = {r["perception"] for r in result["rows"]}
-            kept = [r for r in json.loads(path.read_text())["rows"] if r["perception"] not in ran]
+            earlier = json.loads(path.read_text())
+            kept = [r for r in earlier["rows"] if r["perception"] not in ran]
+            if kept and earlier.get("decomposition") != result["decomposition"]:
+                raise SystemExit(f"{path} holds rows ({', '.join(r['perception'] for r in kept)}) measured under other "
+                                 f"decomposition settings ({earlier.get('decomposition')}); run every perception "
+                                 f"(--perception detector,oracle) or move {path} aside")
             result["rows"] = sorted(kept + result["rows"], key=lambda r: r["perception"])
         tmp = path.with_name(path.name + ".part")
         tmp.write_text(json.dumps({**result, "library": str(args.library), "provenance": provenance()}, indent=1) + "\n")

@@ -44,6 +44,32 @@ def test_a_row_reads_its_summary_and_a_missing_perception_says_so(tmp_path):
         tables.policy_table([tables.PolicyRow("P", "b/summary.json")], tmp_path)
 
 
+def _stage(rows: dict[str, tuple[float, float]], commit: str, decomposition: dict | None = None) -> dict:
+    out = {"rows": [{"perception": p, "native_success": a, "mesh_success": b, "difference_points": round(b - a, 1)}
+                    for p, (a, b) in rows.items()], "provenance": {"commit": commit}}
+    return out if decomposition is None else {**out, "decomposition": decomposition}
+
+
+def test_the_object_routes_table_reads_the_default_and_each_route_and_refuses_unrecorded_settings(tmp_path):
+    settings = {"threshold": 0.02, "max_convex_hull": -1, "resolution": 1000, "mcts_iterations": 60, "seed": 0,
+                "preprocess": "off"}
+    base = tmp_path / "rt"
+    current = {"defaults": settings, "objects": {}}
+    _write(base / "touch.json", _stage({"detector": (72.0, 70.0), "oracle": (73.0, 72.5)}, "a" * 40, current))
+    _write(base / "grasp.json", _stage({"detector": (68.0, 66.0), "oracle": (75.5, 74.0)}, "a" * 40, current))
+    _write(base / "routes" / "old" / "grasp.json", _stage({"oracle": (75.5, 67.0)}, "b" * 40))
+    _write(base / "routes" / "old" / "route.json", {"decomposition": {**settings, "max_convex_hull": 16}, "route": "r",
+                                                    "why_it_lost": "merged pieces"})
+    lines = tables.object_routes_table(tmp_path, "rt").splitlines()
+    assert lines[2] == ("| **threshold 0.02, no piece limit, remeshing off** (the default) | `aaaaaaa` | 72.0 vs 70.0 (-2.0) "
+                        "| 73.0 vs 72.5 (-0.5) | 68.0 vs 66.0 (-2.0) | 75.5 vs 74.0 (-1.5) | |")
+    assert lines[3] == ("| threshold 0.02, at most 16 pieces (merged), remeshing off (`routes/old/`) | `bbbbbbb` "
+                        "| not measured | not measured | not measured | 75.5 vs 67.0 (-8.5) | merged pieces |")
+    _write(base / "grasp.json", _stage({"oracle": (75.5, 74.0)}, "a" * 40))  # measured without a record
+    with pytest.raises(ValueError, match="must record the same decomposition settings"):
+        tables.object_routes_table(tmp_path, "rt")
+
+
 def test_a_doc_table_is_rewritten_from_its_file_and_then_checks_clean(tmp_path, monkeypatch):
     _write(tmp_path / "r" / "summary.json", _summary("train", {"detector": (10, 20), "oracle": (15, 20)}))
     doc = tmp_path / "doc.md"
