@@ -243,6 +243,15 @@ def _roundtrip_cells(folder: Path) -> list[str]:
     return cells
 
 
+def _worst_pieces(folder: Path) -> str:
+    """The object whose collision pieces stand most outside its solid (``pieces.json``)."""
+    path = folder / "pieces.json"
+    if not path.is_file():
+        return "not measured"
+    worst = max(read_json(path)["rows"], key=lambda r: r["outside_2mm_percent"])
+    return f"{worst['category']} {worst['outside_2mm_percent']:.1f}%"
+
+
 def _commits(folder: Path) -> str:
     commits = sorted({read_json(p)["provenance"]["commit"][:7] for p in sorted(folder.glob("*.json"))
                       if p.name in ("touch.json", "grasp.json")})
@@ -252,9 +261,10 @@ def _commits(folder: Path) -> str:
 def object_routes_table(root: Path = REPO, folder: str = ROUNDTRIP) -> str:
     """The round trip under each collision route: the default (``folder``'s stage files, whose
     ``decomposition`` records its settings) and the routes that lost (``routes/*/``, each with a
-    ``route.json``). Cells: native vs mesh success, and the difference in points."""
-    lines = ["| collision pieces (CoACD) | measured at | Touch, detector | Touch, oracle | Grasp, detector "
-             "| Grasp, oracle | why it lost |", "|---|---|---:|---:|---:|---:|---|"]
+    ``route.json``). Cells: the worst object's piece excess (``--stage pieces``), then native vs
+    mesh success and the difference in points."""
+    lines = ["| collision pieces (CoACD) | measured at | piece surface > 2 mm outside, worst object | Touch, detector "
+             "| Touch, oracle | Grasp, detector | Grasp, oracle | why it lost |", "|---|---|---|---:|---:|---:|---:|---|"]
     base = root / folder
     settings = {json.dumps(read_json(base / f"{s}.json").get("decomposition"), sort_keys=True) for s in ("touch", "grasp")}
     if len(settings) != 1 or "null" in settings:
@@ -262,12 +272,12 @@ def object_routes_table(root: Path = REPO, folder: str = ROUNDTRIP) -> str:
                          f"(bench/bench_object_roundtrip.py writes them), got {sorted(settings)}")
     current = json.loads(settings.pop())
     own = f"; own settings: {', '.join(current['objects'])}" if current["objects"] else ""
-    lines.append(f"| **{_decomposition_text(current['defaults'])}** (the default{own}) | {_commits(base)} | "
-                 + " | ".join(_roundtrip_cells(base)) + " | |")
+    lines.append(f"| **{_decomposition_text(current['defaults'])}** (the default{own}) | {_commits(base)} "
+                 f"| {_worst_pieces(base)} | " + " | ".join(_roundtrip_cells(base)) + " | |")
     for route in sorted(p for p in (base / "routes").glob("*") if p.is_dir()):
         info = read_json(route / "route.json")
-        lines.append(f"| {_decomposition_text(info['decomposition'])} (`routes/{route.name}/`) | {_commits(route)} | "
-                     + " | ".join(_roundtrip_cells(route)) + f" | {info['why_it_lost']} |")
+        lines.append(f"| {_decomposition_text(info['decomposition'])} (`routes/{route.name}/`) | {_commits(route)} "
+                     f"| {_worst_pieces(route)} | " + " | ".join(_roundtrip_cells(route)) + f" | {info['why_it_lost']} |")
     return "\n".join(lines)
 
 

@@ -1,7 +1,7 @@
 """The round trip of the procedural objects through meshes (issue 26): labels, and scripted success.
 
     MUJOCO_GL=egl python bench/bench_object_roundtrip.py --library runs/roundtrip/library \\
-        --out bench/results/object_roundtrip [--stage labels|touch|grasp|all] [--episodes 200] [--seed 1000]
+        --out bench/results/object_roundtrip [--stage labels|pieces|touch|grasp|all] [--episodes 200] [--seed 1000]
 
 1. The library: ``openad-gym objects export`` of one object per category (seed 0, the default
    settings: 100k labelled points, CoACD's default decomposition), written when ``--library``
@@ -11,13 +11,18 @@
    20,000 fresh surface samples; with the samples' normals (``soft_labels(points, normals)``, as
    success and training clouds call it) and without (as the view's truth labels call it).
    Target: >= 0.95 in every category.
-3. ``touch`` / ``grasp``: the scripted baseline on the same planned episodes (the evaluator's
+3. ``pieces``: per tabletop object, how far its collision pieces stand outside the true solid
+   (the procedural object's parts): the share of samples on the pieces' surfaces more than 2 mm
+   outside, the 99th percentile and the largest distance. ``--decomposition JSON`` measures other
+   CoACD settings (for a route; the first run decomposes, later ones read the cache).
+4. ``touch`` / ``grasp``: the scripted baseline on the same planned episodes (the evaluator's
    plan, training words), with the shipped detector and with oracle masks, in the native env
    (each category's object fixed to the exported one through the reset option
    ``object_params``) and in the env drawing from the library, both on the envs' default
    (tabletop) categories. Target: success within 5 points.
 
-Writes ``OUT/<stage>.json`` (labels, touch, grasp: the stage's figures and provenance) and
+Writes ``OUT/<stage>.json`` (labels, pieces, touch, grasp: the stage's figures and provenance; the
+env stages and pieces also record the decomposition settings) and
 ``OUT/<env>_<side>_<perception>/`` (the evaluator's report files: summary.json with provenance,
 success.csv, episodes.csv).
 """
@@ -78,13 +83,39 @@ def label_stage(library) -> list[dict]:
     return rows
 
 
-def decomposition(library) -> dict:
+def piece_stage(library, override: dict) -> list[dict]:
+    """Per tabletop object: how far its collision pieces stand outside the true solid (the
+    procedural object's parts): signed distances of 3,000 samples on each piece's surface."""
+    import trimesh
+
+    from openad_gym.objects.convex import DecompositionSettings, convex_pieces
+    from openad_gym.objects.geometry import union_sdf
+    from openad_gym.objects.registry import make_object
+    from openad_gym.vocabulary import TABLETOP_CATEGORIES
+
+    rows = []
+    for obj in library.objects:
+        if obj.category not in TABLETOP_CATEGORIES:
+            continue
+        native = make_object(obj.category, params=obj.source["params"])
+        pieces = convex_pieces(obj.shape.vertices, obj.shape.faces, DecompositionSettings(**{**obj.convex, **override}))
+        d = np.concatenate([union_sdf(native.parts, trimesh.sample.sample_surface(trimesh.Trimesh(v, f).convex_hull,
+                                                                                   3000, seed=0)[0])
+                            for v, f in pieces])
+        rows.append({"category": obj.category, "object": obj.name, "pieces": len(pieces),
+                     "outside_2mm_percent": round(100 * float(np.mean(d > 0.002)), 1),
+                     "p99_mm": round(1000 * float(np.percentile(d, 99)), 2), "max_mm": round(1000 * float(d.max()), 2)})
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def decomposition(library, override: dict | None = None) -> dict:
     """The collision settings the mesh side ran under: CoACD's defaults and each object's own."""
     from dataclasses import asdict
 
     from openad_gym.objects.convex import DecompositionSettings
 
-    return {"defaults": asdict(DecompositionSettings()),
+    return {"defaults": asdict(DecompositionSettings(**(override or {}))),
             "objects": {o.name: dict(o.convex) for o in library.objects if o.convex}}
 
 
@@ -150,11 +181,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--library", type=Path, default=Path("runs/roundtrip/library"))
     parser.add_argument("--out", type=Path, default=Path("bench/results/object_roundtrip"))
-    parser.add_argument("--stage", choices=("labels", "touch", "grasp", "all"), default="all")
+    parser.add_argument("--stage", choices=("labels", "pieces", "touch", "grasp", "all"), default="all")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--perception", default="detector,oracle")
+    parser.add_argument("--decomposition", type=json.loads, default={},
+                        help='pieces stage only: CoACD settings over the defaults, e.g. \'{"threshold": 0.05}\'')
     args = parser.parse_args(argv)
+    if args.decomposition and args.stage != "pieces":
+        parser.error(f"--decomposition {json.dumps(args.decomposition)} is for --stage pieces (the envs decompose "
+                     "with each object's own settings)")
     import torch
 
     torch.set_num_threads(1)
@@ -172,15 +208,18 @@ def main(argv: list[str] | None = None) -> int:
         results["labels"] = {"rows": rows, "target": TARGET_IOU,
                              "min_with_normals": min(r["iou_with_normals"] for r in rows),
                              "min_without_normals": min(r["iou_without_normals"] for r in rows)}
+    if args.stage in ("pieces", "all"):
+        results["pieces"] = {"rows": piece_stage(library, args.decomposition),
+                             "decomposition": decomposition(library, args.decomposition)}
     for name in ("touch", "grasp"):
         if args.stage in (name, "all"):
             results[name] = {"rows": env_stage(name, library, args.library, args.perception.split(","),
                                                args.episodes, args.seed, args.out), "target_points": TARGET_POINTS}
     for stage, result in results.items():  # one file a stage: stages may run side by side
         path = args.out / f"{stage}.json"
-        if stage != "labels":
+        if stage in ENVS:
             result["decomposition"] = decomposition(library)
-        if stage != "labels" and path.is_file():  # keep the rows of the perceptions this run did not measure
+        if stage in ENVS and path.is_file():  # keep the rows of the perceptions this run did not measure
             ran = {r["perception"] for r in result["rows"]}
             earlier = json.loads(path.read_text())
             kept = [r for r in earlier["rows"] if r["perception"] not in ran]

@@ -60,10 +60,12 @@ def test_the_object_routes_table_reads_the_default_and_each_route_and_refuses_un
     _write(base / "routes" / "old" / "grasp.json", _stage({"oracle": (75.5, 67.0)}, "b" * 40))
     _write(base / "routes" / "old" / "route.json", {"decomposition": {**settings, "max_convex_hull": 16}, "route": "r",
                                                     "why_it_lost": "merged pieces"})
+    _write(base / "pieces.json", {"rows": [{"category": "Bag", "outside_2mm_percent": 0.3},
+                                           {"category": "Microwave", "outside_2mm_percent": 1.5}]})
     lines = tables.object_routes_table(tmp_path, "rt").splitlines()
-    assert lines[2] == ("| **threshold 0.02, no piece limit, remeshing off** (the default) | `aaaaaaa` | 72.0 vs 70.0 (-2.0) "
-                        "| 73.0 vs 72.5 (-0.5) | 68.0 vs 66.0 (-2.0) | 75.5 vs 74.0 (-1.5) | |")
-    assert lines[3] == ("| threshold 0.02, at most 16 pieces (merged), remeshing off (`routes/old/`) | `bbbbbbb` "
+    assert lines[2] == ("| **threshold 0.02, no piece limit, remeshing off** (the default) | `aaaaaaa` | Microwave 1.5% "
+                        "| 72.0 vs 70.0 (-2.0) | 73.0 vs 72.5 (-0.5) | 68.0 vs 66.0 (-2.0) | 75.5 vs 74.0 (-1.5) | |")
+    assert lines[3] == ("| threshold 0.02, at most 16 pieces (merged), remeshing off (`routes/old/`) | `bbbbbbb` | not measured "
                         "| not measured | not measured | not measured | 75.5 vs 67.0 (-8.5) | merged pieces |")
     _write(base / "grasp.json", _stage({"oracle": (75.5, 74.0)}, "a" * 40))  # measured without a record
     with pytest.raises(ValueError, match="must record the same decomposition settings"):
