@@ -137,7 +137,8 @@ class Scene:
                  pos: tuple[float, ...] = (0.62, 0.0), yaw: float = 0.0) -> None:
         self.config = config or SceneConfig()
         self.camera_name = CAMERA_NAME
-        self._spec = self._base_spec()
+        self._empty_spec = self._base_spec()  # the scene without an object; each object gets a copy
+        self._spec = self._empty_spec.copy()
         self.object: ObjectInstance | None = None
         self.last_rebuild_ms = 0.0
         self.model: mujoco.MjModel
@@ -232,11 +233,7 @@ class Scene:
         if p.size != 3 or not np.all(np.isfinite(p)) or not np.isfinite(yaw):
             raise ValueError(f"set_object: pos must be 2 or 3 finite numbers and yaw finite, got {pos}, {yaw}")
         t0 = time.perf_counter()
-        old = self._spec.worldbody.find_child(OBJECT_BODY) if self.object is not None else None
-        if old is not None:
-            self._spec.delete(old)
-            for mesh in [m for m in self._spec.meshes if m.name.startswith(f"{OBJECT_BODY}/")]:
-                self._spec.delete(mesh)  # a mesh object's assets go with it
+        self._spec = self._empty_spec.copy()  # a copy, not a deletion: deleting a mesh object's pieces one by one cost more than its compile
         self._add_object_body(obj, p, float(yaw))
         self.object = obj
         self._compile()

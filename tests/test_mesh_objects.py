@@ -156,3 +156,22 @@ def test_a_mesh_cup_rests_on_the_table_weighs_what_its_density_says_and_is_open_
     assert model.geom_group[geomid[0]] == 0 and abs(seen - hit) < 0.01  # (the pieces are transparent to rays)
     scores = obj.soft_labels(np.array([[0.0, 0.0, 0.0085], [0.0, 0.0, 0.0]]))[:, AFFORDANCES.index("contain")]
     assert scores[0] > 0.9 and scores[1] < 0.1  # the inner floor contains; the outer bottom does not
+
+
+def test_a_scene_swapping_mesh_objects_keeps_no_stale_meshes_and_reads_the_pieces_once(monkeypatch):
+    import openad_gym.objects.convex as convex
+    from openad_gym.envs.scene import Scene
+    from openad_gym.objects.registry import make_object
+
+    calls = []
+    real = convex.convex_pieces
+    monkeypatch.setattr(convex, "convex_pieces", lambda *a, **k: calls.append(1) or real(*a, **k))
+    cup = cup_object()
+    scene = Scene(obj=make_object("Knife", 0))
+    empty = scene.model.nmesh
+    for _ in range(3):
+        scene.set_object(cup, pos=(0.6, 0.0))
+        assert scene.model.nmesh == empty + 1 + len(cup.shape.collision_pieces(convex.DecompositionSettings(**FAST)))
+        scene.set_object(make_object("Knife", 0), pos=(0.6, 0.0))
+        assert scene.model.nmesh == empty  # the cup's surface and pieces went with it
+    assert len(calls) == 1  # later draws of the same shape take its pieces from memory

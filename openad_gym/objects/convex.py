@@ -125,7 +125,7 @@ def object_pieces(obj) -> ConvexPieces:
     if obj.shape is None:
         raise ValueError(f"object_pieces: the {obj.category} is procedural; its parts are its collision geometry")
     settings = DecompositionSettings(**obj.meta.get("convex", {}))
-    return ConvexPieces.from_pieces(convex_pieces(obj.shape.vertices, obj.shape.faces, settings))
+    return ConvexPieces.from_pieces(obj.shape.collision_pieces(settings))
 
 
 def _decompose(vertices: np.ndarray, faces: np.ndarray, s: DecompositionSettings) -> list[tuple[np.ndarray, np.ndarray]]:

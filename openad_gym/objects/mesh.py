@@ -205,6 +205,21 @@ class MeshShape:
         moved = LabelledPoints(alignment.apply(labels.points, rot, offset), labels.soft, labels.radius, normals)
         return cls(alignment.apply(vertices, rot, offset), np.asarray(faces, dtype=np.int64), moved)
 
+    def collision_pieces(self, settings=None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The convex pieces ``(vertices, faces)`` of the surface under ``settings`` (a
+        :class:`~openad_gym.objects.convex.DecompositionSettings`, default its defaults): from
+        CoACD or its disk cache the first time, then from memory, so a reset does not re-read them."""
+        from openad_gym.objects.convex import DecompositionSettings, convex_pieces
+
+        settings = DecompositionSettings() if settings is None else settings
+        if settings not in self._pieces:
+            self._pieces[settings] = convex_pieces(self.vertices, self.faces, settings)
+        return self._pieces[settings]
+
+    @functools.cached_property
+    def _pieces(self) -> dict:
+        return {}
+
     def mesh(self):
         """The surface as a ``trimesh.Trimesh``."""
         return _trimesh().Trimesh(self.vertices, self.faces, process=False)

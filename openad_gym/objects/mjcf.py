@@ -73,7 +73,7 @@ MESH_RGBA = (0.7, 0.7, 0.7, 1.0)
 def _add_mesh_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: ObjectInstance, name: str, condim: int) -> None:
     """The visual surface (seen by cameras, no contacts, no mass) and the convex collision pieces
     (contacts, mass and inertia from the density; hidden in geom group 3) of a mesh object."""
-    from openad_gym.objects.convex import DecompositionSettings, convex_pieces
+    from openad_gym.objects.convex import DecompositionSettings
 
     shape = obj.shape
     settings = DecompositionSettings(**obj.meta.get("convex", {}))
@@ -82,7 +82,7 @@ def _add_mesh_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: ObjectInstan
                   userface=shape.faces.ravel().tolist())
     body.add_geom(name=f"{name}/surface", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}/surface",
                   contype=0, conaffinity=0, density=0.0, rgba=list(MESH_RGBA), group=0)
-    for i, (v, f) in enumerate(convex_pieces(shape.vertices, shape.faces, settings)):
+    for i, (v, f) in enumerate(shape.collision_pieces(settings)):
         spec.add_mesh(name=f"{name}/piece{i}", uservert=v.ravel().tolist(), userface=f.ravel().tolist())
         body.add_geom(name=f"{name}/piece{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}/piece{i}",
                       density=density, friction=[MESH_FRICTION, TORSION_FRICTION, ROLLING_FRICTION], condim=condim,
