@@ -211,15 +211,20 @@ def object_roundtrip_table(root: Path = REPO, folder: str = ROUNDTRIP,
                            reset_file: str = "bench/results/object_reset.json") -> str:
     """Scripted success on native objects and on their mesh twins, the same planned episodes
     (``--stage touch`` / ``grasp``), and the reset times (``bench/bench_env.py --objects``)."""
-    lines = ["| env | masks | episodes | native objects | mesh twins | difference | both / native only / mesh only / neither |",
-             "|---|---|---:|---:|---:|---:|---|"]
-    for stage in ("touch", "grasp"):
-        for r in read_json(root / folder / f"{stage}.json")["rows"]:
-            lines.append(f"| `{r['env']}` scripted | {r['perception']} | {r['episodes']} | {r['native_success']:.1f}% "
+    lines = ["| env | categories | masks | episodes | native objects | mesh twins | difference "
+             "| both / native only / mesh only / neither |", "|---|---|---|---:|---:|---:|---:|---|"]
+    for stage in ("touch", "grasp", "touch_all", "grasp_all"):
+        path = root / folder / f"{stage}.json"
+        if stage.endswith("_all") and not path.is_file():
+            continue  # the all-category run (--categories all) is optional
+        result = read_json(path)
+        cats = f"all {len(result['categories'])}" if stage.endswith("_all") else "tabletop"
+        for r in result["rows"]:
+            lines.append(f"| `{r['env']}` scripted | {cats} | {r['perception']} | {r['episodes']} | {r['native_success']:.1f}% "
                          f"| {r['mesh_success']:.1f}% | {r['difference_points']:+.1f} points "
                          f"| {r['both']} / {r['native_only']} / {r['mesh_only']} / {r['neither']} |")
     reset = read_json(root / reset_file)
-    lines.append(f"| `{reset['env']}` reset, median of {reset['resets']} | oracle | | "
+    lines.append(f"| `{reset['env']}` reset, median of {reset['resets']} | tabletop | oracle | | "
                  f"{reset['procedural_reset_ms_median']:.0f} ms | {reset['mesh_reset_ms_median']:.0f} ms "
                  f"| {reset['x_procedural']:.2f}x | |")
     return "\n".join(lines)

@@ -19,7 +19,8 @@
    plan, training words), with the shipped detector and with oracle masks, in the native env
    (each category's object fixed to the exported one through the reset option
    ``object_params``) and in the env drawing from the library, both on the envs' default
-   (tabletop) categories. Target: success within 5 points.
+   (tabletop) categories, or with ``--categories all`` on all 23 (the furniture at model scale
+   too). Target: success within 5 points.
 
 Writes ``OUT/<stage>.json`` (labels, pieces, touch, grasp: the stage's figures and provenance; the
 env stages and pieces also record the decomposition settings) and
@@ -83,19 +84,17 @@ def label_stage(library) -> list[dict]:
     return rows
 
 
-def piece_stage(library, override: dict) -> list[dict]:
-    """Per tabletop object: how far its collision pieces stand outside the true solid (the
+def piece_stage(library, override: dict, categories: tuple[str, ...]) -> list[dict]:
+    """Per object of ``categories``: how far its collision pieces stand outside the true solid (the
     procedural object's parts): signed distances of 3,000 samples on each piece's surface."""
     import trimesh
 
     from openad_gym.objects.convex import DecompositionSettings, convex_pieces
     from openad_gym.objects.geometry import union_sdf
     from openad_gym.objects.registry import make_object
-    from openad_gym.vocabulary import TABLETOP_CATEGORIES
-
     rows = []
     for obj in library.objects:
-        if obj.category not in TABLETOP_CATEGORIES:
+        if obj.category not in categories:
             continue
         native = make_object(obj.category, params=obj.source["params"])
         pieces = convex_pieces(obj.shape.vertices, obj.shape.faces, DecompositionSettings(**{**obj.convex, **override}))
@@ -152,22 +151,21 @@ def run_side(env_id: str, library_path: Path, params: dict, side: str, perceptio
 
 
 def env_stage(name: str, library, library_path: Path, perceptions: list[str], episodes: int, seed: int,
-              out: Path) -> list[dict]:
-    from openad_gym.vocabulary import TABLETOP_CATEGORIES
-
+              out: Path, categories: tuple[str, ...], suffix: str) -> list[dict]:
     env_id = ENVS[name]
-    # the envs' own categories (the tabletop ones), each object fixed to the library's
-    params = {o.category: o.source["params"] for o in library.objects if o.category in TABLETOP_CATEGORIES}
+    # each category's object fixed to the library's
+    params = {o.category: o.source["params"] for o in library.objects if o.category in categories}
     rows = []
     for perception in perceptions:
         native = run_side(env_id, library_path, params, "native", perception, episodes, seed,
-                          out / f"{name}_native_{perception}")
-        mesh = run_side(env_id, library_path, params, "mesh", perception, episodes, seed, out / f"{name}_mesh_{perception}")
+                          out / f"{name}{suffix}_native_{perception}")
+        mesh = run_side(env_id, library_path, params, "mesh", perception, episodes, seed,
+                        out / f"{name}{suffix}_mesh_{perception}")
         same = [(a.category, a.goal) == (b.category, b.goal) for a, b in zip(native, mesh)]
         if not all(same):
             raise RuntimeError(f"{env_id}: the two sides drew different episodes (first at {same.index(False)})")
         n_ok, m_ok = np.array([r.success for r in native]), np.array([r.success for r in mesh])
-        rows.append({"env": env_id, "perception": perception, "episodes": len(native),
+        rows.append({"env": env_id, "perception": perception, "categories": len(params), "episodes": len(native),
                      "native_success": round(100 * float(n_ok.mean()), 1),
                      "mesh_success": round(100 * float(m_ok.mean()), 1),
                      "difference_points": round(100 * float(m_ok.mean() - n_ok.mean()), 1),
@@ -185,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--perception", default="detector,oracle")
+    parser.add_argument("--categories", choices=("tabletop", "all"), default="tabletop",
+                        help="the envs' default (tabletop) categories, or all the library's (the furniture too, "
+                             "at model scale); 'all' writes <stage>_all.json and <env>_all_<side>_<perception>/")
     parser.add_argument("--decomposition", type=json.loads, default={},
                         help='pieces stage only: CoACD settings over the defaults, e.g. \'{"threshold": 0.05}\'')
     args = parser.parse_args(argv)
@@ -201,6 +202,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.library.exists():
         export_library(args.library, progress=True)
     library = ObjectLibrary(args.library)
+    from openad_gym.vocabulary import TABLETOP_CATEGORIES
+
+    categories = TABLETOP_CATEGORIES if args.categories == "tabletop" else library.categories
+    suffix = "" if args.categories == "tabletop" else "_all"
+    if args.categories == "all" and args.stage not in ("pieces", "touch", "grasp"):
+        parser.error(f"--categories all is for --stage pieces, touch or grasp, not --stage {args.stage}")
     args.out.mkdir(parents=True, exist_ok=True)
     results = {}
     if args.stage in ("labels", "all"):
@@ -209,17 +216,19 @@ def main(argv: list[str] | None = None) -> int:
                              "min_with_normals": min(r["iou_with_normals"] for r in rows),
                              "min_without_normals": min(r["iou_without_normals"] for r in rows)}
     if args.stage in ("pieces", "all"):
-        results["pieces"] = {"rows": piece_stage(library, args.decomposition),
+        results["pieces" + suffix] = {"rows": piece_stage(library, args.decomposition, categories),
                              "decomposition": decomposition(library, args.decomposition)}
     for name in ("touch", "grasp"):
         if args.stage in (name, "all"):
-            results[name] = {"rows": env_stage(name, library, args.library, args.perception.split(","),
-                                               args.episodes, args.seed, args.out), "target_points": TARGET_POINTS}
+            results[name + suffix] = {"rows": env_stage(name, library, args.library, args.perception.split(","),
+                                                        args.episodes, args.seed, args.out, categories, suffix),
+                                      "categories": list(categories), "target_points": TARGET_POINTS}
     for stage, result in results.items():  # one file a stage: stages may run side by side
         path = args.out / f"{stage}.json"
-        if stage in ENVS:
+        env_stage_file = stage.removesuffix("_all") in ENVS
+        if env_stage_file:
             result["decomposition"] = decomposition(library)
-        if stage in ENVS and path.is_file():  # keep the rows of the perceptions this run did not measure
+        if env_stage_file and path.is_file():  # keep the rows of the perceptions this run did not measure
             ran = {r["perception"] for r in result["rows"]}
             earlier = json.loads(path.read_text())
             kept = [r for r in earlier["rows"] if r["perception"] not in ran]

@@ -72,6 +72,23 @@ def test_the_object_routes_table_reads_the_default_and_each_route_and_refuses_un
         tables.object_routes_table(tmp_path, "rt")
 
 
+def test_the_object_roundtrip_table_adds_the_all_category_rows_when_they_were_run(tmp_path):
+    row = {"env": "OpenADTouch-v0", "perception": "oracle", "episodes": 200, "native_success": 73.0, "mesh_success": 70.0,
+           "difference_points": -3.0, "both": 136, "native_only": 10, "mesh_only": 4, "neither": 50}
+    for stage in ("touch", "grasp"):
+        _write(tmp_path / "rt" / f"{stage}.json", {"rows": [row]})
+    _write(tmp_path / "reset.json", {"env": "OpenADTouch-v0", "resets": 200, "procedural_reset_ms_median": 50.0,
+                                     "mesh_reset_ms_median": 70.0, "x_procedural": 1.4})
+    lines = tables.object_roundtrip_table(tmp_path, "rt", "reset.json").splitlines()
+    assert len(lines) == 2 + 2 + 1 and "all" not in "".join(lines[2:])
+    _write(tmp_path / "rt" / "touch_all.json", {"rows": [{**row, "native_success": 60.0, "difference_points": 10.0}],
+                                                "categories": ["Bed"] * 23})
+    lines = tables.object_roundtrip_table(tmp_path, "rt", "reset.json").splitlines()
+    assert lines[4] == ("| `OpenADTouch-v0` scripted | all 23 | oracle | 200 | 60.0% | 70.0% | +10.0 points "
+                        "| 136 / 10 / 4 / 50 |")
+    assert lines[-1] == "| `OpenADTouch-v0` reset, median of 200 | tabletop | oracle | | 50 ms | 70 ms | 1.40x | |"
+
+
 def test_a_doc_table_is_rewritten_from_its_file_and_then_checks_clean(tmp_path, monkeypatch):
     _write(tmp_path / "r" / "summary.json", _summary("train", {"detector": (10, 20), "oracle": (15, 20)}))
     doc = tmp_path / "doc.md"
