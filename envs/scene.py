@@ -233,7 +233,8 @@ class Scene:
         if p.size != 3 or not np.all(np.isfinite(p)) or not np.isfinite(yaw):
             raise ValueError(f"set_object: pos must be 2 or 3 finite numbers and yaw finite, got {pos}, {yaw}")
         t0 = time.perf_counter()
-        self._spec = self._empty_spec.copy()  # a copy, not a deletion: deleting a mesh object's pieces one by one cost more than its compile
+        # a fresh copy, not a deletion: deleting a mesh object's pieces one by one cost more than its compile
+        self._spec = self._empty_spec.copy()
         self._add_object_body(obj, p, float(yaw))
         self.object = obj
         self._compile()

@@ -28,7 +28,7 @@ class DecompositionSettings:
     CoACD's own preprocessing remeshes the surface on a grid of 50 cells across the shape, which
     swells a laptop's 5 mm screen to a grid cell; a closed mesh needs none, so it is off here."""
 
-    threshold: float = 0.02       # 0.05 bridged a bag's walls and a bin's lid (the round trip's route table)
+    threshold: float = 0.02      # 0.05 bridged a bag's walls and a bin's lid (the round trip's route table)
     max_convex_hull: int = -1    # no limit: merging pieces down to a count swells them over concavities
     resolution: int = 1000       # surface samples CoACD measures concavity on
     mcts_iterations: int = 60    # its search per cut (fewer: faster, coarser cuts)

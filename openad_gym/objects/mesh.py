@@ -17,11 +17,14 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from openad_gym.vocabulary import AFFORDANCES, TRAIN_LABELS
+
+if TYPE_CHECKING:
+    from openad_gym.objects.convex import DecompositionSettings
 
 MESH_SUFFIXES = (".obj", ".stl", ".glb", ".gltf", ".ply", ".off")
 UP_AXES = ("x", "y", "z")
@@ -205,7 +208,7 @@ class MeshShape:
         moved = LabelledPoints(alignment.apply(labels.points, rot, offset), labels.soft, labels.radius, normals)
         return cls(alignment.apply(vertices, rot, offset), np.asarray(faces, dtype=np.int64), moved)
 
-    def collision_pieces(self, settings=None) -> list[tuple[np.ndarray, np.ndarray]]:
+    def collision_pieces(self, settings: DecompositionSettings | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """The convex pieces ``(vertices, faces)`` of the surface under ``settings`` (a
         :class:`~openad_gym.objects.convex.DecompositionSettings`, default its defaults): from
         CoACD or its disk cache the first time, then from memory, so a reset does not re-read them."""
