@@ -11,8 +11,8 @@
    20,000 fresh surface samples; with the samples' normals (``soft_labels(points, normals)``, as
    success and training clouds call it) and without (as the view's truth labels call it).
    Target: >= 0.95 in every category.
-3. ``pieces``: per object (the tabletop ones, or all with ``--categories all``), how far its collision pieces stand outside the true solid
-   (the procedural object's parts): the share of samples on the pieces' surfaces more than 2 mm
+3. ``pieces``: per object (the tabletop ones, or all with ``--categories all``), how far its
+   collision pieces stand outside the true solid (the procedural object's parts): the share of samples on the pieces' surfaces more than 2 mm
    outside, the 99th percentile and the largest distance. ``--decomposition JSON`` measures other
    CoACD settings (for a route; the first run decomposes, later ones read the cache).
 4. ``touch`` / ``grasp``: the scripted baseline on the same planned episodes (the evaluator's
